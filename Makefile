@@ -1,0 +1,51 @@
+# distnav — every user-facing job is a target here. `make help` lists them.
+# A CUDA user overrides the torch wheel:  make install TORCH_SPEC="torch==2.13.0 --index-url <cuda index>"
+PYTHON      ?= python3
+VENV        ?= .venv
+TORCH_SPEC  ?= torch==2.13.0
+PY          := $(VENV)/bin/python
+STAMP       := $(VENV)/.distnav-installed
+SPLIT       ?= train
+HOUSES      ?= 4
+TARGET      ?= chair
+OUT         ?= data/figures
+PYTEST_ARGS ?=
+
+.PHONY: help install demo draw stats bench bench-world test clean-venv
+
+help:
+	@echo "make demo        generate $(HOUSES) default-world houses and draw them to $(OUT)/"
+	@echo "make draw        draw one house (SPLIT=, INDEX=, TARGET=) to $(OUT)/"
+	@echo "make stats       co-occurrence statistics over 200 procedural houses"
+	@echo "make bench       world benchmarks (houses/s, rasterisation, ground truth)"
+	@echo "make test        create the environment if needed and run the test suite"
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet $(TORCH_SPEC)
+	$(PY) -m pip install --quiet -e ".[test]"
+	touch $(STAMP)
+
+install: $(STAMP)
+
+demo: $(STAMP)
+	$(PY) -m datagen.draw --split $(SPLIT) --count $(HOUSES) --target $(TARGET) --out $(OUT)
+
+INDEX ?= 0
+draw: $(STAMP)
+	$(PY) -m datagen.draw --split $(SPLIT) --index $(INDEX) --target $(TARGET) --out $(OUT)
+
+stats: $(STAMP)
+	$(PY) -m datagen.stats --houses 200
+
+bench: bench-world
+
+bench-world: $(STAMP)
+	$(PY) -m datagen.bench_world
+
+test: $(STAMP)
+	$(PY) -m pytest -q -n 2 $(PYTEST_ARGS)
+
+clean-venv:
+	rm -rf $(VENV)

@@ -1,0 +1,120 @@
+"""Geodesic ground-truth distance to each target category (DESIGN.md section 3), scikit-fmm.
+
+Per target category c:
+- zero on every cell of an object of category c and of the objects it stands on
+  (the table under a tv, followed down the support chain);
+- elsewhere, the shortest obstacle-free path of the agent to the nearest such cell,
+  by the Fast Marching Method over the traversable area. The front must be able to leave
+  the target, so the free floor within the agent's radius (plus a cell) of the target
+  is part of the domain even where the agent's radius closes it;
+- free floor cells that the agent's centre cannot occupy (closer than its radius to an
+  obstacle) but that touch the reachable area take the distance of the nearest reachable
+  cell plus the grid step to it (a few iterations of 8-neighbour relaxation), so the
+  field is finite over all the free floor the agent can see around itself;
+- +inf in every other obstacle, outside the floor, and wherever no target can be reached.
+
+scikit-fmm returns a masked array: cells outside the domain or cut off from every source
+are masked (with 0 under the mask), and values inside the zero contour are negative; both
+are mapped here to the rules above, never read raw.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import skfmm
+
+from datagen.categories import TARGET_CATEGORIES, semantic_index
+from datagen.scene import Scene
+from datagen.topdown import TopDownConfig, TopDownMaps, disk_kernel, object_footprint
+
+_NEIGHBOURS = [(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if (dy, dx) != (0, 0)]
+
+
+def fmm_distance(sources: np.ndarray, domain: np.ndarray, cell_size_m: float) -> np.ndarray:
+    """float32 geodesic distance (m) from `sources` through `domain` (both bool maps).
+
+    0 on sources, the FMM distance on domain cells connected to a source, +inf elsewhere.
+    """
+    sources = np.asarray(sources, dtype=bool)
+    domain = np.asarray(domain, dtype=bool) | sources
+    out = np.full(sources.shape, np.inf, dtype=np.float32)
+    if not sources.any():
+        return out
+    # Keep only domain pieces that hold a source: FMM never reaches the others, and skfmm
+    # raises if a piece it is asked to solve has no zero contour at all.
+    n, labels = cv2.connectedComponents(domain.astype(np.uint8), connectivity=8)
+    reached = np.zeros(n, dtype=bool)
+    reached[np.unique(labels[sources])] = True
+    reached[0] = False
+    solve = reached[labels]
+    if (solve & ~sources).any():
+        phi = np.where(sources, -1.0, 1.0)
+        dist = skfmm.distance(np.ma.MaskedArray(phi, mask=~solve), dx=cell_size_m)
+        valid = solve & ~np.ma.getmaskarray(dist)
+        out[valid] = np.maximum(np.asarray(dist.data)[valid], 0.0)
+    out[sources] = 0.0
+    return out
+
+
+def relax_into(dist: np.ndarray, region: np.ndarray, steps: int, cell_size_m: float) -> np.ndarray:
+    """Extend finite distances into `region` cells by up to `steps` 8-neighbour moves.
+
+    Moves only between cells of `region` or from already finite cells, so values never
+    jump across an obstacle.
+    """
+    out = dist.copy()
+    rows, cols = np.nonzero(region)
+    if len(rows) == 0 or steps <= 0:
+        return out
+    h, w = out.shape
+    padded = np.full((h + 2, w + 2), np.inf, dtype=np.float32)
+    for _ in range(steps):
+        padded[1:-1, 1:-1] = out
+        best = out[rows, cols]
+        for dy, dx in _NEIGHBOURS:
+            step = cell_size_m * (math.sqrt(2.0) if dy and dx else 1.0)
+            best = np.minimum(best, padded[rows + 1 + dy, cols + 1 + dx] + step)
+        if np.array_equal(best, out[rows, cols]):
+            break
+        out[rows, cols] = best
+    return out
+
+
+def target_sources(scene: Scene, topdown: TopDownMaps, category: str) -> np.ndarray:
+    """Cells where the distance to `category` is zero: its footprint and its supports'."""
+    zero = topdown.semantic[semantic_index(category)].copy()
+    supports: set[int] = set()
+    for obj in scene.objects_of(category):
+        sid = obj.support_id
+        while sid is not None and sid not in supports:  # follow the chain, guard cycles
+            supports.add(sid)
+            sid = scene.objects[sid].support_id
+    for sid in sorted(supports):
+        zero |= object_footprint(scene, sid, topdown.grid)
+    return zero
+
+
+def distance_map(
+    sources: np.ndarray, topdown: TopDownMaps, config: TopDownConfig | None = None
+) -> np.ndarray:
+    """Ground-truth distance (m) to the `sources` cells, by the rules of this module."""
+    cfg = config or TopDownConfig()
+    free = topdown.free
+    r = cfg.agent_radius_cells
+    near_target = cv2.dilate(sources.astype(np.uint8), disk_kernel(r + 1.0)).astype(bool)
+    domain = topdown.traversable | sources | (free & near_target)
+    dist = fmm_distance(sources, domain, cfg.cell_size_m)
+    return relax_into(dist, free & ~domain, int(math.ceil(r)) + 1, cfg.cell_size_m)
+
+
+def target_distance_maps(
+    scene: Scene,
+    topdown: TopDownMaps,
+    config: TopDownConfig | None = None,
+    categories: tuple[str, ...] = TARGET_CATEGORIES,
+) -> np.ndarray:
+    """(len(categories), rows, cols) float32 ground-truth distance per target category."""
+    return np.stack([distance_map(target_sources(scene, topdown, c), topdown, config) for c in categories])

@@ -1,0 +1,292 @@
+"""Floor plans: typed rectangular rooms in a guillotine partition, joined by doors.
+
+A plan is made in three steps: a room programme (which room types, how big), a partition
+of the house rectangle into those rooms (a corridor spine with rooms on both sides for
+larger houses, a recursive split otherwise), and a spanning tree of doors and open
+passages over the room adjacency graph, plus a few extra openings that make loops.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# Typical floor area (m^2) per room type: (low, high).
+ROOM_AREA_M2: dict[str, tuple[float, float]] = {
+    "living_room": (16.0, 28.0),
+    "kitchen": (8.0, 14.0),
+    "dining_room": (9.0, 15.0),
+    "bedroom": (9.0, 15.0),
+    "bathroom": (4.0, 7.0),
+    "office": (7.0, 11.0),
+}
+OPEN_PLAN = {"living_room", "dining_room", "kitchen", "corridor"}  # may join by passages
+MIN_SIDE_M = {"bathroom": 1.7, "corridor": 1.2}
+
+
+@dataclass(frozen=True)
+class PlanConfig:
+    """Parameters of the floor-plan generator."""
+
+    min_rooms: int = 4
+    max_rooms: int = 10
+    max_extent_m: float = 20.0  # the house fits the 24 m global map with a margin
+    corridor_min_rooms: int = 6  # houses this big get a corridor spine ...
+    corridor_probability: float = 0.75  # ... this often
+    corridor_width_m: tuple[float, float] = (1.2, 1.6)
+    wall_height_m: tuple[float, float] = (2.5, 3.0)
+    wall_thickness_m: float = 0.12
+    door_width_m: tuple[float, float] = (0.8, 1.2)
+    door_height_m: tuple[float, float] = (2.0, 2.2)
+    passage_width_m: tuple[float, float] = (1.2, 2.4)
+    passage_probability: float = 0.6  # open-plan neighbours joined by a passage, not a door
+    extra_opening_probability: float = 0.25  # per remaining adjacency: loops in the plan
+    max_aspect: float = 2.8  # no room longer than this many times its width (corridor aside)
+
+    def __post_init__(self) -> None:
+        if not 2 <= self.min_rooms <= self.max_rooms:
+            raise ValueError(f"need 2 <= min_rooms <= max_rooms, got {self.min_rooms}, {self.max_rooms}")
+        if not 0 < self.max_extent_m <= 23.0:
+            raise ValueError(f"max_extent_m must be in (0, 23] to fit the 24 m map, got {self.max_extent_m}")
+        for name in ("corridor_width_m", "wall_height_m", "door_width_m", "door_height_m", "passage_width_m"):
+            lo, hi = getattr(self, name)
+            if not 0 < lo <= hi:
+                raise ValueError(f"{name} must be an increasing positive range, got {(lo, hi)}")
+        if self.door_height_m[1] >= self.wall_height_m[0]:
+            raise ValueError("door_height_m must stay below wall_height_m")
+        for name in ("corridor_probability", "passage_probability", "extra_opening_probability"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ValueError(f"{name} must be a probability, got {getattr(self, name)}")
+
+
+@dataclass
+class PlanRoom:
+    room_type: str
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+
+    @property
+    def width(self) -> float:
+        return self.x1 - self.x0
+
+    @property
+    def depth(self) -> float:
+        return self.y1 - self.y0
+
+
+@dataclass
+class Opening:
+    """A door or passage on the wall line between rooms a and b."""
+
+    kind: str  # "door" | "passage"
+    rooms: tuple[int, int]
+    axis: str  # "x": the wall runs along x (constant y); "y": along y (constant x)
+    line_m: float  # the wall's constant coordinate
+    lo_m: float  # the opening's extent along the wall
+    hi_m: float
+    height_m: float
+
+
+@dataclass
+class Plan:
+    width_m: float
+    depth_m: float
+    wall_height_m: float
+    wall_thickness_m: float
+    rooms: list[PlanRoom]
+    openings: list[Opening] = field(default_factory=list)
+
+
+def room_programme(n_rooms: int, corridor: bool, rng: np.random.Generator) -> list[str]:
+    """Room types of a house: the essentials first, then extras by tendency."""
+    types = ["living_room", "kitchen", "bathroom", "bedroom"]
+    if corridor:
+        types.append("corridor")
+    extras = ["bedroom", "dining_room", "bedroom", "office", "bathroom", "bedroom", "dining_room"]
+    weights = np.array([3.0, 2.0, 2.0, 1.5, 1.2, 1.0, 0.3])
+    while len(types) < n_rooms:
+        k = rng.choice(len(extras), p=weights / weights.sum())
+        types.append(extras[k])
+        if extras[k] == "dining_room":  # one dining room is enough
+            weights[[1, 6]] = 0.0
+    return types
+
+
+def _areas(types: list[str], rng: np.random.Generator) -> list[float]:
+    return [float(rng.uniform(*ROOM_AREA_M2[t])) for t in types]
+
+
+def _split_strip(types, areas, x0, y0, x1, y1, along_x: bool) -> list[PlanRoom]:
+    """Cut a strip into consecutive slices, one per room, proportional to the areas."""
+    total = sum(areas)
+    rooms, pos = [], x0 if along_x else y0
+    for t, a in zip(types, areas):
+        if along_x:
+            w = (x1 - x0) * a / total
+            rooms.append(PlanRoom(t, pos, y0, pos + w, y1))
+        else:
+            w = (y1 - y0) * a / total
+            rooms.append(PlanRoom(t, x0, pos, x1, pos + w))
+        pos += w
+    return rooms
+
+
+def _split_recursive(types, areas, x0, y0, x1, y1, rng) -> list[PlanRoom]:
+    """Guillotine partition: split the room list in two, cut the longer side to match."""
+    if len(types) == 1:
+        return [PlanRoom(types[0], x0, y0, x1, y1)]
+    k = int(rng.integers(1, len(types)))
+    frac = sum(areas[:k]) / sum(areas)
+    if (x1 - x0) >= (y1 - y0):
+        xm = x0 + (x1 - x0) * frac
+        return _split_recursive(types[:k], areas[:k], x0, y0, xm, y1, rng) + _split_recursive(
+            types[k:], areas[k:], xm, y0, x1, y1, rng
+        )
+    ym = y0 + (y1 - y0) * frac
+    return _split_recursive(types[:k], areas[:k], x0, y0, x1, ym, rng) + _split_recursive(
+        types[k:], areas[k:], x0, ym, x1, y1, rng
+    )
+
+
+def _rooms_ok(rooms: list[PlanRoom], cfg: PlanConfig) -> bool:
+    for r in rooms:
+        short, long = sorted((r.width, r.depth))
+        if short < MIN_SIDE_M.get(r.room_type, 2.4):
+            return False
+        if r.room_type != "corridor" and long / short > cfg.max_aspect:
+            return False
+    return True
+
+
+def _partition(types: list[str], rng: np.random.Generator, cfg: PlanConfig) -> tuple[float, float, list[PlanRoom]]:
+    corridor = "corridor" in types
+    rest = [t for t in types if t != "corridor"]
+    order = list(rng.permutation(len(rest)))
+    rest = [rest[i] for i in order]
+    areas = _areas(rest, rng)
+    total = sum(areas)
+    aspect = float(rng.uniform(1.0, 1.7))
+    if corridor:
+        cw = float(rng.uniform(*cfg.corridor_width_m))
+        # rooms on two sides of a spine along x: each side is a strip of slices
+        k = len(rest) // 2 + int(rng.integers(0, 2)) * (len(rest) % 2)
+        sides = [(rest[:k], areas[:k]), (rest[k:], areas[k:])]
+        length = float(np.sqrt(total * aspect * 1.3))
+        length = min(length, cfg.max_extent_m)
+        d_a = sum(sides[0][1]) / length
+        d_b = sum(sides[1][1]) / length
+        width, depth = length, d_a + cw + d_b
+        rooms = _split_strip(*sides[0], 0.0, 0.0, width, d_a, along_x=True)
+        rooms.append(PlanRoom("corridor", 0.0, d_a, width, d_a + cw))
+        rooms += _split_strip(*sides[1], 0.0, d_a + cw, width, depth, along_x=True)
+    else:
+        width = min(float(np.sqrt(total * aspect)), cfg.max_extent_m)
+        depth = total / width
+        rooms = _split_recursive(rest, areas, 0.0, 0.0, width, depth, rng)
+    return width, depth, rooms
+
+
+def _shared_edge(a: PlanRoom, b: PlanRoom, eps: float = 1e-6):
+    """(axis, line, lo, hi) of the wall segment two rooms share, or None."""
+    for first, second in ((a, b), (b, a)):
+        if abs(first.x1 - second.x0) < eps:  # a wall at x = const, running along y
+            lo, hi = max(a.y0, b.y0), min(a.y1, b.y1)
+            if hi - lo > eps:
+                return "y", first.x1, lo, hi
+        if abs(first.y1 - second.y0) < eps:  # a wall at y = const, running along x
+            lo, hi = max(a.x0, b.x0), min(a.x1, b.x1)
+            if hi - lo > eps:
+                return "x", first.y1, lo, hi
+    return None
+
+
+def _link_weight(ta: str, tb: str) -> float:
+    """Lower is preferred in the spanning tree: circulation rooms first, bathrooms last."""
+    w = 1.0
+    for t in (ta, tb):
+        if t in ("corridor", "living_room"):
+            w -= 0.35
+        if t == "bathroom":
+            w += 0.6
+    if ta == tb == "bathroom" or {ta, tb} == {"bathroom", "kitchen"}:
+        w += 2.0
+    return w
+
+
+def _make_opening(i, j, edge, rooms, rng, cfg, wall_t, height) -> Opening | None:
+    axis, line, lo, hi = edge
+    ta, tb = rooms[i].room_type, rooms[j].room_type
+    passage = ta in OPEN_PLAN and tb in OPEN_PLAN and rng.random() < cfg.passage_probability
+    margin = wall_t / 2 + 0.15
+    room_m = hi - lo - 2 * margin
+    if passage:
+        width = min(float(rng.uniform(*cfg.passage_width_m)), room_m)
+        if width < cfg.door_width_m[0]:
+            return None
+    else:
+        width = float(rng.uniform(*cfg.door_width_m))
+        if width > room_m:
+            width = cfg.door_width_m[0]
+        if width > room_m:
+            return None
+    start = float(rng.uniform(lo + margin, hi - margin - width))
+    door_h = height if passage else float(rng.uniform(*cfg.door_height_m))
+    return Opening("passage" if passage else "door", (i, j), axis, line, start, start + width, door_h)
+
+
+def make_plan(rng: np.random.Generator, cfg: PlanConfig | None = None, max_tries: int = 200) -> Plan:
+    """A connected floor plan. Retries partitions until every room has a sane shape."""
+    cfg = cfg or PlanConfig()
+    n_rooms = int(rng.integers(cfg.min_rooms, cfg.max_rooms + 1))
+    corridor = n_rooms >= cfg.corridor_min_rooms and rng.random() < cfg.corridor_probability
+    for _ in range(max_tries):
+        types = room_programme(n_rooms, corridor, rng)
+        width, depth, rooms = _partition(types, rng, cfg)
+        if max(width, depth) > cfg.max_extent_m or not _rooms_ok(rooms, cfg):
+            continue
+        plan = Plan(width, depth, float(rng.uniform(*cfg.wall_height_m)), cfg.wall_thickness_m, rooms)
+        if _connect(plan, rng, cfg):
+            return plan
+    raise RuntimeError(f"make_plan: no valid plan with {n_rooms} rooms in {max_tries} tries")
+
+
+def _connect(plan: Plan, rng: np.random.Generator, cfg: PlanConfig) -> bool:
+    """Doors on a random spanning tree of the adjacency graph, then some extra openings."""
+    rooms = plan.rooms
+    edges = []
+    for i in range(len(rooms)):
+        for j in range(i + 1, len(rooms)):
+            e = _shared_edge(rooms[i], rooms[j])
+            if e is not None and e[3] - e[2] >= cfg.door_width_m[0] + cfg.wall_thickness_m + 0.3:
+                w = _link_weight(rooms[i].room_type, rooms[j].room_type) + rng.uniform(0, 0.5)
+                edges.append((w, i, j, e))
+    edges.sort(key=lambda t: t[0])
+    parent = list(range(len(rooms)))
+
+    def find(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    used = set()
+    for w, i, j, e in edges:
+        if find(i) != find(j):
+            op = _make_opening(i, j, e, rooms, rng, cfg, plan.wall_thickness_m, plan.wall_height_m)
+            if op is None:
+                continue
+            parent[find(i)] = find(j)
+            plan.openings.append(op)
+            used.add((i, j))
+    if len({find(i) for i in range(len(rooms))}) != 1:
+        return False
+    for w, i, j, e in edges:
+        bath = "bathroom" in (rooms[i].room_type, rooms[j].room_type)
+        if (i, j) not in used and not bath and rng.random() < cfg.extra_opening_probability:
+            op = _make_opening(i, j, e, rooms, rng, cfg, plan.wall_thickness_m, plan.wall_height_m)
+            if op is not None:
+                plan.openings.append(op)
+    return True
