@@ -114,13 +114,15 @@ def living_room(pl: RoomPlacer) -> None:
         side = _side_of(pl.objects[couch])
         opp, along = OPPOSITE[side], _along(pl.objects[couch], side)
         r = pl.rng.random()
-        if r < 0.6:
-            stand = pl.against_wall("tv_stand", opp, along)
+        if r < 0.9:  # the tv faces the couch: on a stand, else on the wall, else anywhere
+            stand = pl.against_wall("tv_stand", opp, along) if r < 0.6 else None
             if stand is not None:
                 pl.on_top(stand, "tv")
                 pl.maybe_on_top(stand, {"vase": 0.2, "book": 0.2}, 1)
-        elif r < 0.88:
-            pl.on_wall("tv", float(pl.rng.uniform(0.8, 1.2)), opp, along)
+            elif pl.on_wall("tv", float(pl.rng.uniform(0.8, 1.2)), opp, along) is None:
+                stand = pl.against_wall("tv_stand")
+                if stand is not None:
+                    pl.on_top(stand, "tv")
         if _p(pl, 0.6):  # coffee table in front of the couch
             c = pl.objects[couch]
             rot = np.deg2rad(c.yaw_deg)
@@ -149,35 +151,49 @@ def living_room(pl: RoomPlacer) -> None:
         dining_set(pl, ((pl.x0 + pl.x1) / 2, (pl.y0 + pl.y1) / 2), 1.4)
 
 
-def kitchen(pl: RoomPlacer) -> None:
-    side = str(pl.rng.choice(list(WALL_YAW_DEG)))
-    lo, hi = pl.wall_span(side)
-    modules = ["counter"]
-    if _p(pl, 0.85):
-        modules.insert(int(pl.rng.integers(0, 2)), "oven")
-        modules.append("counter")
-    if _p(pl, 0.85):
-        modules.insert(0 if _p(pl, 0.5) else len(modules), "refrigerator")
-    pos = lo + 0.02
-    placed_fridge = False
+def _run_along_walls(pl: RoomPlacer, modules: list[str]) -> dict[str, int]:
+    """Kitchen modules side by side with their backs to the walls: each slides along the
+    current wall until it fits, and the run turns to the next wall when one is full."""
+    sides = list(pl.rng.permutation(list(WALL_YAW_DEG)))
+    placed: dict[str, int] = {}
+    wall, pos = 0, None
     for kind in modules:
         size = list(sample_size(kind, pl.rng))
-        if kind == "counter":
-            size[0] = min(size[0], max(0.6, (hi - pos) - 0.1))
-        if pos + size[0] > hi:
-            break
-        depth = 0.62 if kind != "refrigerator" else size[1]
-        size[1] = depth
-        xy = pl.wall_pose(side, pos + size[0] / 2, size[1])
-        if pl.fits(xy, WALL_YAW_DEG[side], size, 0.0):
-            oid = pl.add(kind, (*xy, 0.0), WALL_YAW_DEG[side], tuple(size))
-            placed_fridge |= kind == "refrigerator"
+        size[1] = 0.62 if kind != "refrigerator" else size[1]  # one counter depth for the run
+        while wall < len(sides):
+            side = str(sides[wall])
+            lo, hi = pl.wall_span(side)
+            pos = lo + 0.02 if pos is None else pos
             if kind == "counter":
-                if _p(pl, 0.9) and not any(o.kind == "kitchen_sink" for o in pl.objects[-8:]):
-                    pl.on_top(oid, "kitchen_sink")
-                pl.maybe_on_top(oid, {"cup": 0.5, "bottle": 0.5, "small_plant": 0.1, "vase": 0.05}, 3)
-        pos += size[0] + 0.005
-    if not placed_fridge and _p(pl, 0.6):
+                size[0] = float(np.clip(hi - pos - 0.05, 0.6, size[0]))
+            while pos + size[0] <= hi:
+                xy = pl.wall_pose(side, pos + size[0] / 2, size[1])
+                if pl.fits(xy, WALL_YAW_DEG[side], size, 0.0):
+                    placed.setdefault(kind, pl.add(kind, (*xy, 0.0), WALL_YAW_DEG[side], tuple(size)))
+                    pos += size[0] + 0.005
+                    break
+                pos += 0.1
+            else:
+                wall, pos = wall + 1, None
+                continue
+            break
+    return placed
+
+
+def kitchen(pl: RoomPlacer) -> None:
+    modules = ["counter"]
+    if _p(pl, 0.9):
+        modules.insert(int(pl.rng.integers(0, 2)), "oven")
+        modules.append("counter")
+    if _p(pl, 0.9):
+        modules.insert(0 if _p(pl, 0.5) else len(modules), "refrigerator")
+    placed = _run_along_walls(pl, modules)
+    counters = [o.object_id for o in pl.objects if o.kind == "counter" and o.room_id == pl.room_id]
+    if counters and _p(pl, 0.92):
+        pl.on_top(counters[0], "kitchen_sink")
+    for c in counters:
+        pl.maybe_on_top(c, {"cup": 0.5, "bottle": 0.5, "small_plant": 0.1, "vase": 0.05}, 3)
+    if "refrigerator" not in placed and _p(pl, 0.5):
         pl.against_wall("refrigerator")
     if (pl.x1 - pl.x0) * (pl.y1 - pl.y0) > 10 and _p(pl, 0.35):
         dining_set(pl, ((pl.x0 + pl.x1) / 2, (pl.y0 + pl.y1) / 2), 1.3, 0.7)

@@ -135,17 +135,30 @@ def _split_strip(types, areas, x0, y0, x1, y1, along_x: bool) -> list[PlanRoom]:
 
 
 def _split_recursive(types, areas, x0, y0, x1, y1, rng) -> list[PlanRoom]:
-    """Guillotine partition: split the room list in two, cut the longer side to match."""
+    """Guillotine partition: split the room list in two, cut the longer side to match.
+
+    Among the possible split points, those whose two halves stay compact (a half holding
+    m rooms should not be much longer than m times its width) are preferred, at random.
+    """
     if len(types) == 1:
         return [PlanRoom(types[0], x0, y0, x1, y1)]
-    k = int(rng.integers(1, len(types)))
-    frac = sum(areas[:k]) / sum(areas)
-    if (x1 - x0) >= (y1 - y0):
-        xm = x0 + (x1 - x0) * frac
+    w, d = x1 - x0, y1 - y0
+    total = sum(areas)
+    scores = []
+    for k in range(1, len(types)):
+        frac = sum(areas[:k]) / total
+        halves = [(w * frac, d), (w * (1 - frac), d)] if w >= d else [(w, d * frac), (w, d * (1 - frac))]
+        badness = max(max(a, b) / min(a, b) / max(m, 1) for (a, b), m in zip(halves, (k, len(types) - k)))
+        scores.append(badness)
+    weights = np.exp(-2.0 * (np.asarray(scores) - min(scores)))
+    k = 1 + int(rng.choice(len(scores), p=weights / weights.sum()))
+    frac = sum(areas[:k]) / total
+    if w >= d:
+        xm = x0 + w * frac
         return _split_recursive(types[:k], areas[:k], x0, y0, xm, y1, rng) + _split_recursive(
             types[k:], areas[k:], xm, y0, x1, y1, rng
         )
-    ym = y0 + (y1 - y0) * frac
+    ym = y0 + d * frac
     return _split_recursive(types[:k], areas[:k], x0, y0, x1, ym, rng) + _split_recursive(
         types[k:], areas[k:], x0, ym, x1, y1, rng
     )
@@ -232,25 +245,32 @@ def _make_opening(i, j, edge, rooms, rng, cfg, wall_t, height) -> Opening | None
             width = cfg.door_width_m[0]
         if width > room_m:
             return None
-    start = float(rng.uniform(lo + margin, hi - margin - width))
+    start = float(rng.uniform(lo + margin, max(lo + margin, hi - margin - width)))
     door_h = height if passage else float(rng.uniform(*cfg.door_height_m))
     return Opening("passage" if passage else "door", (i, j), axis, line, start, start + width, door_h)
 
 
-def make_plan(rng: np.random.Generator, cfg: PlanConfig | None = None, max_tries: int = 200) -> Plan:
-    """A connected floor plan. Retries partitions until every room has a sane shape."""
+def make_plan(rng: np.random.Generator, cfg: PlanConfig | None = None, max_tries: int = 100) -> Plan:
+    """A connected floor plan. Retries partitions until every room has a sane shape; if a
+    room count keeps failing, the other layout style (corridor or not) is tried, then one
+    room fewer (never below min_rooms)."""
     cfg = cfg or PlanConfig()
     n_rooms = int(rng.integers(cfg.min_rooms, cfg.max_rooms + 1))
     corridor = n_rooms >= cfg.corridor_min_rooms and rng.random() < cfg.corridor_probability
-    for _ in range(max_tries):
-        types = room_programme(n_rooms, corridor, rng)
-        width, depth, rooms = _partition(types, rng, cfg)
-        if max(width, depth) > cfg.max_extent_m or not _rooms_ok(rooms, cfg):
-            continue
-        plan = Plan(width, depth, float(rng.uniform(*cfg.wall_height_m)), cfg.wall_thickness_m, rooms)
-        if _connect(plan, rng, cfg):
-            return plan
-    raise RuntimeError(f"make_plan: no valid plan with {n_rooms} rooms in {max_tries} tries")
+    attempts = []
+    for n in range(n_rooms, cfg.min_rooms - 1, -1):
+        styles = [corridor, not corridor] if n >= cfg.corridor_min_rooms else [False]
+        for style in styles:
+            attempts.append((n, style))
+            for _ in range(max_tries):
+                types = room_programme(n, style, rng)
+                width, depth, rooms = _partition(types, rng, cfg)
+                if max(width, depth) > cfg.max_extent_m or not _rooms_ok(rooms, cfg):
+                    continue
+                plan = Plan(width, depth, float(rng.uniform(*cfg.wall_height_m)), cfg.wall_thickness_m, rooms)
+                if _connect(plan, rng, cfg):
+                    return plan
+    raise RuntimeError(f"make_plan: no valid plan for (rooms, corridor) in {attempts}, {max_tries} tries each")
 
 
 def _connect(plan: Plan, rng: np.random.Generator, cfg: PlanConfig) -> bool:
