@@ -26,8 +26,8 @@ PAPER_PARTITIONS_M: tuple[tuple[float, ...], ...] = (
 def validate_partition(partition_m: Sequence[float]) -> tuple[float, ...]:
     """Checks and returns a partition as a tuple of floats."""
     edges = tuple(float(e) for e in partition_m)
-    if len(edges) < 2:
-        raise ValueError(f"a partition needs at least 2 bins, got {list(partition_m)}")
+    if not 2 <= len(edges) <= 255:  # bin indices are stored as uint8
+        raise ValueError(f"a partition needs 2 to 255 bins, got {len(edges)}: {list(partition_m)}")
     if not math.isinf(edges[-1]) or edges[-1] < 0:
         raise ValueError(f"a partition must end with inf, got {list(partition_m)}")
     finite = edges[:-1]

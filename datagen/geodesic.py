@@ -44,8 +44,9 @@ def fmm_distance(sources: np.ndarray, domain: np.ndarray, cell_size_m: float) ->
     if not sources.any():
         return out
     # Keep only domain pieces that hold a source: FMM never reaches the others, and skfmm
-    # raises if a piece it is asked to solve has no zero contour at all.
-    n, labels = cv2.connectedComponents(domain.astype(np.uint8), connectivity=8)
+    # raises if a piece it is asked to solve has no zero contour at all. 4-connectivity,
+    # because the FMM stencil is 4-neighbour: its front never passes a corner-only link.
+    n, labels = cv2.connectedComponents(domain.astype(np.uint8), connectivity=4)
     reached = np.zeros(n, dtype=bool)
     reached[np.unique(labels[sources])] = True
     reached[0] = False
@@ -71,12 +72,21 @@ def relax_into(dist: np.ndarray, region: np.ndarray, steps: int, cell_size_m: fl
         return out
     h, w = out.shape
     padded = np.full((h + 2, w + 2), np.inf, dtype=np.float32)
+    open_ = np.zeros((h + 2, w + 2), dtype=bool)  # cells a path may pass through
     for _ in range(steps):
         padded[1:-1, 1:-1] = out
+        open_[1:-1, 1:-1] = region | np.isfinite(out)
+        r, c = rows + 1, cols + 1
         best = out[rows, cols]
         for dy, dx in _NEIGHBOURS:
-            step = cell_size_m * (math.sqrt(2.0) if dy and dx else 1.0)
-            best = np.minimum(best, padded[rows + 1 + dy, cols + 1 + dx] + step)
+            cand = padded[r + dy, c + dx]
+            if dy and dx:
+                # no corner cutting: a diagonal step needs one of the two cells beside it open
+                cand = np.where(open_[r + dy, c] | open_[r, c + dx], cand, np.inf)
+                cand = cand + cell_size_m * math.sqrt(2.0)
+            else:
+                cand = cand + cell_size_m
+            best = np.minimum(best, cand)
         if np.array_equal(best, out[rows, cols]):
             break
         out[rows, cols] = best
@@ -97,17 +107,55 @@ def target_sources(scene: Scene, topdown: TopDownMaps, category: str) -> np.ndar
     return zero
 
 
+def corner_bridges(mask: np.ndarray, allowed: np.ndarray) -> np.ndarray:
+    """Cells that join diagonal-only neighbours of `mask` through one of their two shared
+    side cells (the first `allowed` one). The FMM stencil is 4-neighbour, so without them
+    its front could not follow the agent through a pinch where traversable cells touch
+    only at a corner."""
+    out = np.zeros_like(mask, dtype=bool)
+    m = mask
+    # (a, b) diagonal pairs and their two side cells, for both diagonal directions
+    for a, b, s1, s2, o1, o2 in (
+        (m[:-1, :-1], m[1:, 1:], m[:-1, 1:], m[1:, :-1], (slice(None, -1), slice(1, None)), (slice(1, None), slice(None, -1))),
+        (m[:-1, 1:], m[1:, :-1], m[:-1, :-1], m[1:, 1:], (slice(None, -1), slice(None, -1)), (slice(1, None), slice(1, None))),
+    ):
+        link = a & b & ~s1 & ~s2
+        first = link & allowed[o1]
+        out[o1] |= first
+        out[o2] |= link & ~first & allowed[o2]
+    return out
+
+
+def fmm_domain(sources: np.ndarray, topdown: TopDownMaps, config: TopDownConfig | None = None) -> np.ndarray:
+    """Where the front may travel: traversable cells (with the corner bridges between
+    them), the sources, and the free floor within the agent's radius (plus a cell) of the
+    sources, so that the front can leave them."""
+    cfg = config or TopDownConfig()
+    near = cv2.dilate(sources.astype(np.uint8), disk_kernel(cfg.agent_radius_cells + 1.0)).astype(bool)
+    free = topdown.free
+    return topdown.traversable | corner_bridges(topdown.traversable, free) | sources | (free & near)
+
+
+def is_reachable(sources: np.ndarray, topdown: TopDownMaps, config: TopDownConfig | None = None) -> bool:
+    """Whether the agent can walk to the sources from the traversable area (no FMM needed:
+    the piece of the domain that holds a source must meet the traversable area)."""
+    if not sources.any():
+        return False
+    domain = fmm_domain(sources, topdown, config)
+    _, labels = cv2.connectedComponents(domain.astype(np.uint8), connectivity=4)
+    pieces = np.setdiff1d(np.unique(labels[sources]), [0])
+    return bool(np.isin(labels[topdown.traversable], pieces).any())
+
+
 def distance_map(
     sources: np.ndarray, topdown: TopDownMaps, config: TopDownConfig | None = None
 ) -> np.ndarray:
     """Ground-truth distance (m) to the `sources` cells, by the rules of this module."""
     cfg = config or TopDownConfig()
-    free = topdown.free
-    r = cfg.agent_radius_cells
-    near_target = cv2.dilate(sources.astype(np.uint8), disk_kernel(r + 1.0)).astype(bool)
-    domain = topdown.traversable | sources | (free & near_target)
+    domain = fmm_domain(sources, topdown, cfg)
     dist = fmm_distance(sources, domain, cfg.cell_size_m)
-    return relax_into(dist, free & ~domain, int(math.ceil(r)) + 1, cfg.cell_size_m)
+    steps = int(math.ceil(cfg.agent_radius_cells)) + 1
+    return relax_into(dist, topdown.free & ~domain, steps, cfg.cell_size_m)
 
 
 def target_distance_maps(

@@ -19,6 +19,7 @@ import numpy as np
 from datagen.categories import LABEL_CEILING, LABEL_FLOOR, LABEL_WALL, TARGET_CATEGORIES
 from datagen.furnish import FurnishConfig, furnish_room
 from datagen.furniture import build as build_object
+from datagen.geodesic import is_reachable, target_sources
 from datagen.geometry import MeshBuilder
 from datagen.layout import Plan, PlanConfig, make_plan
 from datagen.placement import RoomPlacer
@@ -184,6 +185,9 @@ def check_house(scene: Scene, topdown: TopDownMaps, cfg: HouseConfig) -> str | N
     missing = set(range(len(scene.rooms))) - set(reached.tolist())
     if missing:
         return f"rooms {sorted(missing)} not reachable"
+    for target in sorted(present):  # every target in the house can be walked to
+        if not is_reachable(target_sources(scene, topdown, target), topdown, cfg.topdown):
+            return f"{target} not reachable"
     return None
 
 

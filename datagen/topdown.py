@@ -268,7 +268,8 @@ def object_footprint(scene: Scene, object_id: int, grid: GridSpec) -> np.ndarray
 
 def traversable_from(floor: np.ndarray, obstacle: np.ndarray, radius_cells: float) -> tuple[np.ndarray, int]:
     """Floor cells at least the agent's radius from every obstacle and from the floor's edge,
-    kept to the largest 8-connected piece. Returns (traversable, cells in other pieces)."""
+    kept to the largest 8-connected piece (the agent's centre may pass between two cells
+    that touch at a corner). Returns (traversable, cells in other pieces)."""
     blocked = (obstacle | ~floor).astype(np.uint8)
     grown = cv2.dilate(blocked, disk_kernel(radius_cells), borderValue=1)
     free = (grown == 0).astype(np.uint8)

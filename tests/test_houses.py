@@ -7,6 +7,7 @@ import pytest
 
 from datagen.categories import LABEL_NAMES, TARGET_CATEGORIES, semantic_index
 from datagen.furniture import KINDS, surface_heights_m
+from datagen.geodesic import distance_map, target_sources
 from datagen.houses import SPLIT_SEEDS, HouseConfig, generate_house, generate_house_with_topdown, house, house_seed, split_of_seed
 from datagen.layout import PlanConfig
 from datagen.stats import cooccurrence_stats
@@ -64,6 +65,10 @@ def test_house_rules(houses):
         assert n == 2
         assert set(np.unique(td.room_ids[td.traversable])) >= set(range(len(scene.rooms)))
         assert td.island_cells * td.grid.cell_size_m**2 <= HouseConfig().max_island_m2
+        # every target category in the house can be walked to
+        for target in present:
+            dist = distance_map(target_sources(scene, td, target), td)
+            assert np.isfinite(dist[td.traversable]).all(), target
 
 
 def test_faces_carry_their_objects_category(houses):

@@ -1,0 +1,67 @@
+"""Shared fixtures: a tiny builder of hand-made labelled scenes (boxes on a floor slab)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from datagen.categories import LABEL_FLOOR, LABEL_OTHER, LABEL_WALL, semantic_index
+from datagen.geometry import MeshBuilder, rotation_z
+from datagen.scene import Door, Room, Scene, SceneObject
+
+
+class SceneKit:
+    """Builds a small Scene by hand: a floor slab with its top at z = 0, walls, objects."""
+
+    def __init__(self) -> None:
+        self.builder = MeshBuilder()
+        self.objects: list[SceneObject] = []
+        self.rooms: list[Room] = []
+        self.doors: list[Door] = []
+
+    def floor(self, x0: float, y0: float, x1: float, y1: float, thickness: float = 0.05) -> None:
+        self.builder.add_box(((x0 + x1) / 2, (y0 + y1) / 2, -thickness / 2), (x1 - x0, y1 - y0, thickness), LABEL_FLOOR)
+
+    def box(self, x0, y0, x1, y1, z0, z1, label: int = LABEL_OTHER) -> None:
+        """An axis-aligned structural box (object id -1)."""
+        self.builder.add_box(((x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2), (x1 - x0, y1 - y0, z1 - z0), label)
+
+    def wall(self, x0, y0, x1, y1, height: float = 2.5) -> None:
+        self.box(x0, y0, x1, y1, 0.0, height, LABEL_WALL)
+
+    def raw(self, verts, faces, label: int, object_id: int = -1) -> None:
+        self.builder.add(np.asarray(verts, float), np.asarray(faces, np.int64), label, object_id)
+
+    def obj(self, category: str | None, center_xy, size, z0: float = 0.0, yaw: float = 0.0,
+            support: int | None = None, kind: str | None = None) -> int:
+        """An object box of `size` (length, depth, height) standing at z0; returns its id."""
+        oid = len(self.objects)
+        label = semantic_index(category) if category is not None else LABEL_OTHER
+        cx, cy = center_xy
+        self.builder.add_box((cx, cy, z0 + size[2] / 2), size, label, oid, yaw)
+        corners = np.array([[sx * size[0] / 2, sy * size[1] / 2, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
+        xy = (corners @ rotation_z(yaw).T)[:, :2] + np.array([cx, cy])
+        lo, hi = xy.min(0), xy.max(0)
+        self.objects.append(SceneObject(
+            oid, kind or category or "other", category, 0, (cx, cy, z0), yaw, tuple(size),
+            (lo[0], lo[1], z0), (hi[0], hi[1], z0 + size[2]), support,
+        ))
+        return oid
+
+    def room(self, polygon_xy, room_type: str = "room") -> None:
+        self.rooms.append(Room(len(self.rooms), room_type, np.asarray(polygon_xy, float)))
+
+    def door(self, polygon_xy, kind: str = "door", rooms=(-1, -1)) -> None:
+        p = np.asarray(polygon_xy, float)
+        c = p.mean(0)
+        self.doors.append(Door(len(self.doors), kind, tuple(rooms), (float(c[0]), float(c[1])), 1.0, p))
+
+    def build(self, name: str = "hand-made") -> Scene:
+        mesh, labels, objects = self.builder.build()
+        return Scene(name, mesh, labels, objects, self.rooms, self.doors, self.objects, "test")
+
+
+@pytest.fixture
+def scene_kit():
+    """A factory: each call gives a fresh SceneKit."""
+    return SceneKit
