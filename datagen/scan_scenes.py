@@ -18,18 +18,16 @@ import trimesh
 from datagen.categories import (
     LABEL_CEILING, LABEL_FLOOR, LABEL_NAMES, LABEL_OTHER, LABEL_WALL, NUM_SEMANTIC,
 )
-from datagen.scans_mp3d import (
-    HouseRegion, ScanFormatError,
-)
+from datagen.scans_mp3d import HouseRegion, ScanFormatError
 from datagen.scene import Door, Room, Scene, SceneObject
 
 __all__ = [
-    "CategoryMap", "LabelledMesh", "ScanFormatError", "ScanImportConfig", "build_scenes", "load_category_map", "normalize_category_name",
+    "CategoryMap", "LabelledMesh", "ScanFormatError", "ScanImportConfig", "build_scenes",
+    "load_category_map", "normalize_category_name",
 ]
 
 DEFAULT_CATEGORY_MAP = Path(__file__).with_name("mappings") / "category_map.tsv"
 _STRUCTURE = (LABEL_FLOOR, LABEL_WALL, LABEL_CEILING)
-
 
 
 @dataclass(frozen=True)

@@ -50,15 +50,14 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.categories import (
-    LABEL_OTHER,
-)
+from datagen.categories import LABEL_OTHER
 from datagen.scans_mp3d import (
     House, PlyFaces, ScanFormatError, read_house, read_ply_faces, resolve_face_links,
 )
 from datagen.scene import Scene
 from datagen.scan_scenes import (
-    CategoryMap, LabelledMesh, ScanImportConfig, build_scenes, load_category_map, normalize_category_name,
+    CategoryMap, LabelledMesh, ScanImportConfig, build_scenes, load_category_map,
+    normalize_category_name,
 )
 from datagen.scans_sidecar import MESH_SUFFIXES, default_sidecar_path, load_labelled_mesh
 
@@ -67,8 +66,6 @@ __all__ = [
     "load_category_map", "load_labelled_mesh", "load_matterport", "load_scan",
     "normalize_category_name",
 ]
-
-
 
 
 def _matterport_labelled(

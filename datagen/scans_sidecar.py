@@ -11,16 +11,14 @@ import trimesh
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from datagen.categories import (
-    LABEL_OTHER,
-)
+from datagen.categories import LABEL_OTHER
 from datagen.scans_mp3d import (
     ScanFormatError,
 )
 from datagen.scene import Scene
 from datagen.scan_scenes import (
-    CategoryMap, LabelledMesh, ScanImportConfig, build_scenes, is_int, is_positive, load_category_map,
-    normalize_category_name,
+    CategoryMap, LabelledMesh, ScanImportConfig, build_scenes, is_int, is_positive,
+    load_category_map, normalize_category_name,
 )
 
 __all__ = [
@@ -32,7 +30,6 @@ SIDECAR_VERSION = 1
 MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".ply")
 # +90 deg about x: takes y-up to z-up and keeps the frame right-handed.
 _Y_UP_TO_Z_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
-
 
 
 def default_sidecar_path(mesh_path: str | Path) -> Path:
