@@ -126,8 +126,9 @@ class RoomPlacer:
                 np.clip(along_m + self.rng.normal(0, 0.2), lo + size[0] / 2, hi - size[0] / 2)
             )
             xy = self.wall_pose(s, a, size[1], 0.005)
-            # not over a door opening
-            if self.fits(xy, WALL_YAW_DEG[s], size, 0.0, ignore=self.taken.keys()):
+            # not over a door opening, nor behind furniture that reaches up to it
+            low = {k for k in self.taken if self.objects[k].bbox_max_m[2] < z_m - 0.05}
+            if self.fits(xy, WALL_YAW_DEG[s], size, 0.05, ignore=low):
                 return self.add(kind, (*xy, z_m), WALL_YAW_DEG[s], size, occupy=False)
         return None
 

@@ -80,17 +80,22 @@ def dijkstra_from(domain: np.ndarray, sources: np.ndarray, cell: float = C) -> n
 
 
 def fmm_domain(td: TopDownMaps, sources: np.ndarray) -> np.ndarray:
-    """The FMM domain of distance_map: traversable, the sources, and free floor within the
-    agent's radius plus a cell of a source (measured between cell centres)."""
+    """The FMM domain of distance_map: traversable, the corner bridges between traversable
+    cells (tested on their own below), the sources, and free floor within the agent's
+    radius plus a cell of a source (measured between cell centres)."""
     near = ndimage.distance_transform_edt(~sources) <= CFG.agent_radius_cells + 1.0
-    return td.traversable | sources | (td.free & near)
+    bridges = corner_bridges(td.traversable, td.free)
+    return td.traversable | bridges | sources | (td.free & near)
 
 
 def assert_like_dijkstra(fmm: np.ndarray, dij: np.ndarray, where: np.ndarray, what: str = "") -> None:
     far = where & np.isfinite(dij) & (dij > 1.0)
     assert far.sum() > 100, f"{what}: too few cells to compare"
     f, d = fmm[far].astype(float), dij[far]
-    low = d / OCTILE - C / 2 - 0.005
+    # The FMM starts from the interpolated zero contour, which lies between source cells
+    # and their neighbours: half a cell nearer than the source centres Dijkstra starts from
+    # on axis-aligned target edges, up to a cell on the jagged edges of rotated targets.
+    low = d / OCTILE - C - 0.005
     high = 1.05 * d
     assert np.all(f >= low), f"{what}: FMM {f[f < low][:5]} shorter than Dijkstra allows {low[f < low][:5]}"
     assert np.all(f <= high), f"{what}: FMM {f[f > high][:5]} longer than Dijkstra {d[f > high][:5]}"
