@@ -11,20 +11,26 @@ TARGET      ?= chair
 OUT         ?= data/figures
 PYTEST_ARGS ?=
 
-.PHONY: help install demo draw stats bench bench-world test clean-venv
+WORKERS     ?= 2
+DATA_OUT    ?= data/datasets/default
+
+.PHONY: help install demo draw stats bench bench-world bench-data data data-paper inspect test clean-venv
 
 help:
 	@echo "make demo        generate $(HOUSES) default-world houses and draw them to $(OUT)/"
 	@echo "make draw        draw one house (SPLIT=, INDEX=, TARGET=) to $(OUT)/"
 	@echo "make stats       co-occurrence statistics over 200 procedural houses"
-	@echo "make bench       world benchmarks (houses/s, rasterisation, ground truth)"
+	@echo "make data        the default training dataset -> $(DATA_OUT) (WORKERS=$(WORKERS))"
+	@echo "make data-paper  the paper-scale dataset (1.2 M samples; see README for time and disk)"
+	@echo "make inspect     metadata, bin histograms and a PNG of samples of $(DATA_OUT)"
+	@echo "make bench       world and data-generation benchmarks"
 	@echo "make test        create the environment if needed and run the test suite"
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet $(TORCH_SPEC)
-	$(PY) -m pip install --quiet -e ".[test]"
+	$(PY) -m pip install --quiet -e ".[test,ray]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -39,10 +45,22 @@ draw: $(STAMP)
 stats: $(STAMP)
 	$(PY) -m datagen.stats --houses 200
 
-bench: bench-world
+bench: bench-world bench-data
 
 bench-world: $(STAMP)
 	$(PY) -m datagen.bench_world
+
+bench-data: $(STAMP)
+	$(PY) -m datagen.bench_data
+
+data: $(STAMP)
+	$(PY) -m datagen.generate --out $(DATA_OUT) --workers $(WORKERS)
+
+data-paper: $(STAMP)
+	$(PY) -m datagen.generate --config datagen/configs/paper.json --out data/datasets/paper --workers $(WORKERS)
+
+inspect: $(STAMP)
+	$(PY) -m datagen.inspect_store $(DATA_OUT) --png data/figures/samples_$(notdir $(DATA_OUT)).png
 
 test: $(STAMP)
 	$(PY) -m pytest -q -n 2 $(PYTEST_ARGS)

@@ -107,6 +107,7 @@ class TopDownMaps:
     semantic: np.ndarray  # (15, rows, cols) bool: footprint of each category, any height
     room_ids: np.ndarray  # int16: room index or -1
     door_ids: np.ndarray  # int16: door index or -1
+    agent_radius_cells: float  # the dilation `traversable` was made with
 
     @property
     def free(self) -> np.ndarray:
@@ -266,13 +267,19 @@ def object_footprint(scene: Scene, object_id: int, grid: GridSpec) -> np.ndarray
     return rasterize_triangles(face_triangles(scene, scene.face_objects == object_id), grid)
 
 
-def traversable_from(floor: np.ndarray, obstacle: np.ndarray, radius_cells: float) -> tuple[np.ndarray, int]:
-    """Floor cells at least the agent's radius from every obstacle and from the floor's edge,
-    kept to the largest 8-connected piece (the agent's centre may pass between two cells
-    that touch at a corner). Returns (traversable, cells in other pieces)."""
+def clear_of_obstacles(floor: np.ndarray, obstacle: np.ndarray, radius_cells: float) -> np.ndarray:
+    """Floor cells at least the agent's radius from every obstacle and from the floor's edge
+    (every piece: where the agent's centre may physically stand)."""
     blocked = (obstacle | ~floor).astype(np.uint8)
     grown = cv2.dilate(blocked, disk_kernel(radius_cells), borderValue=1)
-    free = (grown == 0).astype(np.uint8)
+    return grown == 0
+
+
+def traversable_from(floor: np.ndarray, obstacle: np.ndarray, radius_cells: float) -> tuple[np.ndarray, int]:
+    """`clear_of_obstacles` kept to its largest 8-connected piece (the agent's centre may
+    pass between two cells that touch at a corner). Returns (traversable, cells in other
+    pieces)."""
+    free = clear_of_obstacles(floor, obstacle, radius_cells).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(free, connectivity=8)
     if n <= 1:
         return np.zeros_like(floor, dtype=bool), 0
@@ -311,4 +318,4 @@ def compute_topdown(scene: Scene, config: TopDownConfig | None = None, grid: Gri
     door_ids = np.full(grid.shape, -1, dtype=np.int16)
     for i, door in enumerate(scene.doors):
         door_ids[rasterize_polygon(door.polygon_xy_m, grid)] = i
-    return TopDownMaps(grid, floor, obstacle, traversable, islands, semantic, room_ids, door_ids)
+    return TopDownMaps(grid, floor, obstacle, traversable, islands, semantic, room_ids, door_ids, cfg.agent_radius_cells)

@@ -1,0 +1,94 @@
+"""The agent's camera and pose: the pinhole model shared by the renderer and the mapper.
+
+Camera per DESIGN.md section 2: 0.88 m above the floor, HFOV 79 deg, 640 x 480, looking
+level. Mapping uses a stride-4 subsample (160 x 120): subsample pixel (i, j) is full-
+resolution pixel (4i + 2, 4j + 2), as SemExp's `depth[ds // 2::ds, ds // 2::ds]`, and is
+rendered directly at that pixel's centre. Image coordinates: u to the right, v down, pixel
+(j, i) centred at (j + 0.5, i + 0.5); the principal point is the image centre.
+
+Pose: world x, y (metres) and heading (degrees, counter-clockwise from +x, seen from above).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Pose:
+    x_m: float
+    y_m: float
+    heading_deg: float
+
+    @property
+    def heading_rad(self) -> float:
+        return math.radians(self.heading_deg)
+
+    @property
+    def forward_xy(self) -> np.ndarray:
+        return np.array([math.cos(self.heading_rad), math.sin(self.heading_rad)])
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    height_m: float = 0.88
+    hfov_deg: float = 79.0
+    width_px: int = 640
+    height_px: int = 480
+    map_stride: int = 4  # mapping at 160 x 120
+    min_depth_m: float = 0.5
+    max_depth_m: float = 5.0
+
+    def __post_init__(self) -> None:
+        if not 0 < self.hfov_deg < 180:
+            raise ValueError(f"hfov_deg must be in (0, 180), got {self.hfov_deg}")
+        if self.width_px < 1 or self.height_px < 1:
+            raise ValueError(f"image size must be positive, got {self.width_px} x {self.height_px}")
+        if self.map_stride < 1 or self.width_px % self.map_stride or self.height_px % self.map_stride:
+            raise ValueError(f"map_stride {self.map_stride} must divide {self.width_px} x {self.height_px}")
+        if not 0 <= self.min_depth_m < self.max_depth_m:
+            raise ValueError(f"need 0 <= min_depth_m < max_depth_m, got {self.min_depth_m}, {self.max_depth_m}")
+        if self.height_m <= 0:
+            raise ValueError(f"height_m must be > 0, got {self.height_m}")
+
+    @property
+    def focal_px(self) -> float:
+        """Focal length in full-resolution pixels (square pixels)."""
+        return (self.width_px / 2) / math.tan(math.radians(self.hfov_deg) / 2)
+
+    def pixel_centers(self, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """(u, v) full-resolution image coordinates of the pixels rendered at `stride`:
+        arrays of shape (height_px // stride, width_px // stride)."""
+        if self.width_px % stride or self.height_px % stride:
+            raise ValueError(f"stride {stride} must divide {self.width_px} x {self.height_px}")
+        off = stride // 2 + 0.5 if stride > 1 else 0.5
+        u = np.arange(self.width_px // stride) * stride + off
+        v = np.arange(self.height_px // stride) * stride + off
+        return np.meshgrid(u, v)
+
+    def camera_rays(self, stride: int = 1) -> np.ndarray:
+        """(H, W, 3) ray directions in the camera frame (x right, y down, z forward), z = 1,
+        so that planar depth equals the ray parameter."""
+        u, v = self.pixel_centers(stride)
+        f = self.focal_px
+        return np.stack([(u - self.width_px / 2) / f, (v - self.height_px / 2) / f, np.ones_like(u)], -1)
+
+
+def camera_to_world(pose: Pose, camera: CameraConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(R, t): world = R @ camera + t for camera coordinates (x right, y down, z forward)."""
+    fwd = np.array([math.cos(pose.heading_rad), math.sin(pose.heading_rad), 0.0])
+    right = np.array([math.sin(pose.heading_rad), -math.cos(pose.heading_rad), 0.0])
+    down = np.array([0.0, 0.0, -1.0])
+    R = np.stack([right, down, fwd], axis=1)
+    return R, np.array([pose.x_m, pose.y_m, camera.height_m])
+
+
+def depth_to_points(depth_m: np.ndarray, pose: Pose, camera: CameraConfig, stride: int) -> np.ndarray:
+    """(H, W, 3) world points of a planar depth image rendered at `stride` (no validity
+    check: callers mask depth outside [min_depth_m, max_depth_m])."""
+    rays = camera.camera_rays(stride)
+    R, t = camera_to_world(pose, camera)
+    return (rays * depth_m[..., None]) @ R.T + t

@@ -1,0 +1,202 @@
+"""`make data`: shards, determinism across workers and backends, kill-and-resume, bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import zarr
+
+from datagen.generate import DataGenConfig, generate_shard, run
+from datagen.geodesic import target_distance_maps
+from datagen.houses import generate_house_with_topdown, house_seed
+from datagen.inspect_store import bin_histograms, complete_indices, describe, sample_grid_png
+from datagen.store import FORMAT_VERSION, HouseGTCache, crop_gt, open_store, unpack_maps
+from navigator.mapper import MapperConfig
+
+TINY = DataGenConfig(num_shards=3, episodes_per_shard=1, steps_per_episode=16, sample_every_steps=8, frontier_fraction=0.5)
+ARRAYS = ("maps", "window_rc", "agent_rc", "pose", "house", "episode", "step")
+
+
+def read_all(path: Path) -> dict[str, np.ndarray]:
+    root = open_store(path)
+    out = {name: root[name][...] for name in ARRAYS}
+    out["complete"] = root["complete"][...]
+    for seed in root["gt"]:
+        out[f"gt/{seed}"] = root["gt"][seed][...]
+    return out
+
+
+@pytest.fixture(scope="module")
+def tiny_store(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("data") / "tiny.zarr"
+    run(out, TINY, workers=1, progress=False)
+    return out
+
+
+def test_store_holds_every_sample_once_with_its_metadata(tiny_store):
+    root = open_store(tiny_store)
+    assert root.attrs["format_version"] == FORMAT_VERSION
+    assert root.attrs["config"] == dataclasses.asdict(TINY)
+    assert root["complete"][...].all()
+    n = TINY.num_samples
+    assert root["maps"].shape == (n, 17 * 240 * 240 // 8)
+    assert root["maps"].metadata.chunk_grid.chunk_shape[0] == TINY.samples_per_shard  # sharded
+    ep = root["episode"][...]
+    steps = root["step"][...]
+    assert sorted(zip(ep.tolist(), steps.tolist())) == sorted({(int(e), int(s)) for e, s in zip(ep, steps)})
+    assert set(steps.tolist()) == {8, 16}
+    houses = root["house"][...]
+    assert set(houses.tolist()) == {house_seed("train", i) for i in range(TINY.num_shards)}
+    info = describe(tiny_store)
+    assert info["samples"] == n and info["houses"] == TINY.num_shards
+
+
+def test_local_gt_is_the_crop_of_the_house_ground_truth_under_the_map(tiny_store):
+    """A GT cell and the map cell under it describe the same world point: the agent stands
+    where the stored pose says, on a cell whose GT matches a fresh ground-truth computation."""
+    root = open_store(tiny_store)
+    cache = HouseGTCache(root)
+    i = 1
+    seed = int(root["house"][i])
+    scene, td = generate_house_with_topdown(seed)
+    fresh = target_distance_maps(scene, td)
+    local = cache.local_gt(seed, root["window_rc"][i])
+    assert local.shape == (6, 240, 240)
+    wr, wc = root["window_rc"][i]
+    ar, ac = root["agent_rc"][i]
+    # the agent's local cell maps to the house-grid cell that contains its world position
+    x, y, _ = root["pose"][i]
+    hr, hc = td.grid.cell_index(np.array([x, y]))
+    assert (int(ar) + wr, int(ac) + wc) == (hr, hc)
+    np.testing.assert_allclose(local[:, int(ar), int(ac)], fresh[:, hr, hc], rtol=2e-3, atol=1e-3)
+    # and the agent is on traversable floor, where every reachable target is finite
+    present = np.isfinite(fresh[:, td.traversable]).any(1)
+    assert np.isfinite(local[present, int(ar), int(ac)]).all()
+    # the map's obstacles sit on GT obstacle cells (within a cell): same frame
+    m = unpack_maps(root["maps"][i])
+    obs_r, obs_c = np.nonzero(m[0])
+    assert len(obs_r) > 20
+    on = td.obstacle[np.clip(obs_r + wr, 0, td.grid.shape[0] - 1), np.clip(obs_c + wc, 0, td.grid.shape[1] - 1)]
+    import cv2
+
+    grown = cv2.dilate(td.obstacle.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    on = grown[np.clip(obs_r + wr, 0, td.grid.shape[0] - 1), np.clip(obs_c + wc, 0, td.grid.shape[1] - 1)]
+    assert on.mean() > 0.97
+
+
+def test_crop_pads_outside_the_house_with_inf():
+    gt = np.arange(2 * 4 * 5, dtype=np.float32).reshape(2, 4, 5)
+    out = crop_gt(gt, (-1, 3), 3)
+    assert np.isinf(out[:, 0]).all() and np.isinf(out[:, :, 2]).all()
+    np.testing.assert_array_equal(out[:, 1:, :2], gt[:, 0:2, 3:5])
+
+
+def test_same_dataset_bit_for_bit_whatever_the_worker_count(tiny_store, tmp_path):
+    out = tmp_path / "two.zarr"
+    run(out, TINY, workers=2, progress=False)
+    a, b = read_all(tiny_store), read_all(out)
+    assert a.keys() == b.keys()
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_ray_backend_makes_the_same_dataset(tiny_store, tmp_path):
+    import ray  # installed with the [ray] extra, which `make test` installs
+
+    out = tmp_path / "ray.zarr"
+    try:
+        run(out, TINY, workers=2, backend="ray", progress=False)
+    finally:
+        ray.shutdown()
+    a, b = read_all(tiny_store), read_all(out)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_killed_run_resumes_to_every_sample_exactly_once(tiny_store, tmp_path):
+    """SIGKILL a run after its first shard is complete; the rerun finishes the store, and the
+    result equals an uninterrupted run bit for bit (no torn shard, no sample twice)."""
+    out = tmp_path / "killed.zarr"
+    cfg = dataclasses.replace(TINY, num_shards=3)
+    args = [sys.executable, "-m", "datagen.generate", "--out", str(out), "--workers", "1"]
+    for k, v in dataclasses.asdict(cfg).items():
+        args += [f"--{k.replace('_', '-')}", str(v)]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=Path(__file__).parents[1])
+    deadline = time.time() + 120
+    try:
+        while time.time() < deadline:
+            if (out / "zarr.json").exists():
+                try:
+                    done = zarr.open_group(str(out), mode="r")["complete"][...]
+                except Exception:
+                    done = np.zeros(1, bool)
+                if done.any():
+                    break
+            time.sleep(0.05)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    root = open_store(out)
+    killed_at = root["complete"][...]
+    assert 1 <= killed_at.sum() < cfg.num_shards, "the kill should land mid-run"
+    # readers see only the complete shards
+    assert len(complete_indices(root)) == killed_at.sum() * cfg.samples_per_shard
+    summary = run(out, cfg, workers=1, progress=False)
+    assert summary["shards_this_run"] == cfg.num_shards - killed_at.sum()
+    a, b = read_all(tiny_store), read_all(out)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_resume_with_another_config_is_refused_and_loses_nothing(tiny_store, tmp_path):
+    before = read_all(tiny_store)
+    with pytest.raises(ValueError, match="another config.*sample_every_steps"):
+        run(tiny_store, dataclasses.replace(TINY, sample_every_steps=4), progress=False)
+    after = read_all(tiny_store)
+    for k in before:
+        np.testing.assert_array_equal(before[k], after[k])
+
+
+def test_bad_stores_get_clear_errors(tmp_path, tiny_store):
+    with pytest.raises(FileNotFoundError, match="no Zarr store"):
+        open_store(tmp_path / "missing.zarr")
+    other = zarr.open_group(str(tmp_path / "other.zarr"), mode="w")
+    other.attrs["format"] = "something-else"
+    with pytest.raises(ValueError, match="not a distnav dataset"):
+        open_store(tmp_path / "other.zarr")
+    old = zarr.open_group(str(tmp_path / "old.zarr"), mode="w")
+    old.attrs.update({"format": "distnav-dataset", "format_version": 0})
+    with pytest.raises(ValueError, match="format_version 0"):
+        open_store(tmp_path / "old.zarr")
+    with pytest.raises(ValueError, match="exceed split 'val'"):
+        DataGenConfig(split="val", first_house=99_990, num_shards=20)
+    with pytest.raises(ValueError, match="split must be one of"):
+        DataGenConfig(split="holdout")
+
+
+def test_inspect_histograms_and_png(tiny_store, tmp_path):
+    hist = bin_histograms(tiny_store, max_samples=4)
+    assert set(hist) == {"chair", "couch", "potted plant", "bed", "toilet", "tv"}
+    assert all(len(v) == 5 and sum(v) > 0 for v in hist.values())
+    png = sample_grid_png(tiny_store, tmp_path / "grid.png", rows=2)
+    assert png.stat().st_size > 10_000
+
+
+def test_generate_shard_is_pure_and_seeded():
+    a = generate_shard(TINY, 1)
+    b = generate_shard(TINY, 1)
+    for k in a.samples:
+        np.testing.assert_array_equal(a.samples[k], b.samples[k])
+    c = generate_shard(dataclasses.replace(TINY, seed=1), 1)
+    assert not np.array_equal(a.samples["pose"], c.samples["pose"])
+    assert MapperConfig().local_size_cells == 240
+    assert json.dumps(dataclasses.asdict(TINY))
