@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -71,10 +72,17 @@ class CameraConfig:
 
     def camera_rays(self, stride: int = 1) -> np.ndarray:
         """(H, W, 3) ray directions in the camera frame (x right, y down, z forward), z = 1,
-        so that planar depth equals the ray parameter."""
-        u, v = self.pixel_centers(stride)
-        f = self.focal_px
-        return np.stack([(u - self.width_px / 2) / f, (v - self.height_px / 2) / f, np.ones_like(u)], -1)
+        so that planar depth equals the ray parameter. Cached and read-only."""
+        return _camera_rays(self, stride)
+
+
+@lru_cache(maxsize=16)
+def _camera_rays(camera: CameraConfig, stride: int) -> np.ndarray:
+    u, v = camera.pixel_centers(stride)
+    f = camera.focal_px
+    rays = np.stack([(u - camera.width_px / 2) / f, (v - camera.height_px / 2) / f, np.ones_like(u)], -1)
+    rays.setflags(write=False)
+    return rays
 
 
 def camera_to_world(pose: Pose, camera: CameraConfig) -> tuple[np.ndarray, np.ndarray]:

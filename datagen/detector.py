@@ -67,11 +67,13 @@ class SimulatedDetector:
         """Degrade a ground-truth frame. `objects` holds the object id per pixel (-1 none)."""
         cfg = self.config
         out = np.full_like(semantic, -1)
-        ids = np.unique(objects[semantic >= 0])
-        for oid in ids:
-            mask = (objects == oid) & (semantic >= 0)
+        # one instance per (object id, category): labelled pixels without an object id
+        # (-1, as in scans) are told apart by their category
+        key = np.where(semantic >= 0, (objects.astype(np.int64) + 1) * 64 + semantic, -1)
+        for k in np.unique(key[key >= 0]):
+            mask = key == k
             area = int(mask.sum())
-            label = int(semantic[mask][0])
+            label = int(k % 64)
             dist = float(np.median(depth_m[mask]))
             p_miss = cfg.miss_base + cfg.miss_per_m * dist + cfg.small_object_miss * max(0.0, 1 - area / cfg.small_object_px)
             if self.rng.random() < min(p_miss, 1.0):

@@ -118,6 +118,7 @@ def maps_from(floor: np.ndarray, obstacle: np.ndarray) -> TopDownMaps:
     return TopDownMaps(
         GridSpec((0.0, 0.0), shape, C), floor, obstacle, trav, islands,
         np.zeros((NUM_SEMANTIC, *shape), bool), np.full(shape, -1, np.int16), np.full(shape, -1, np.int16),
+        CFG.agent_radius_cells,
     )
 
 

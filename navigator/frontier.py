@@ -1,0 +1,60 @@
+"""Exploration frontier and B_exp (DESIGN.md section 3) on the agent's map.
+
+Frontier: explored, non-obstacle cells 4-adjacent to an unexplored cell. B_exp: every
+cell (of any kind) whose centre lies within 1 m (Euclidean, cell centres) of a frontier
+cell centre; the training loss and the strategies' goal choice live there.
+
+Both are whole-map image operations (cv2), a fraction of a millisecond at 240 x 240 and a
+few at 480 x 480, so callers recompute them every step instead of tracking changes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import cv2
+
+_CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+# cv2's precise distance transform is exact Euclidean but float32: a cell at exactly
+# the radius (e.g. 20 cells = 1 m straight along an axis) may come out a hair above it.
+_RADIUS_TOLERANCE_CELLS = 1e-3
+
+
+def frontier_mask(explored: np.ndarray, obstacle: np.ndarray, edge_is_unexplored: bool = False) -> np.ndarray:
+    """bool (H, W): explored, non-obstacle cells with an unexplored 4-neighbour.
+
+    Cells beyond the map's edge count as explored by default (the global map covers the
+    whole house, so nothing lies past it); pass edge_is_unexplored=True for a map window
+    whose edge cuts through space the agent could still see.
+    """
+    explored = np.asarray(explored, dtype=bool)
+    obstacle = np.asarray(obstacle, dtype=bool)
+    if explored.shape != obstacle.shape:
+        raise ValueError(f"explored {explored.shape} and obstacle {obstacle.shape} differ in shape")
+    unexplored = (~explored).astype(np.uint8)
+    border = 1 if edge_is_unexplored else 0
+    touches = cv2.dilate(unexplored, _CROSS, borderType=cv2.BORDER_CONSTANT, borderValue=border).astype(bool)
+    return explored & ~obstacle & touches
+
+
+def near_frontier_mask(
+    explored: np.ndarray,
+    obstacle: np.ndarray,
+    radius_m: float = 1.0,
+    cell_size_m: float = 0.05,
+    edge_is_unexplored: bool = False,
+) -> np.ndarray:
+    """bool (H, W): B_exp, every cell within radius_m of a frontier cell (centre to centre).
+
+    Empty when there is no frontier (a fully explored or a blank map).
+    """
+    if radius_m < 0:
+        raise ValueError(f"radius_m must be >= 0, got {radius_m}")
+    if cell_size_m <= 0:
+        raise ValueError(f"cell_size_m must be > 0, got {cell_size_m}")
+    front = frontier_mask(explored, obstacle, edge_is_unexplored)
+    if not front.any():
+        return np.zeros_like(front)
+    # distanceTransform measures from each non-zero pixel to the nearest zero pixel, so the
+    # frontier must be the zeros.
+    dist_cells = cv2.distanceTransform((~front).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return dist_cells <= radius_m / cell_size_m + _RADIUS_TOLERANCE_CELLS
