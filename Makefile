@@ -17,7 +17,7 @@ DATA_OUT    ?= data/datasets/default
 .PHONY: help install demo draw stats bench bench-world bench-data data data-paper inspect test clean-venv
 
 help:
-	@echo "make demo        generate $(HOUSES) default-world houses and draw them to $(OUT)/"
+	@echo "make demo        draw $(HOUSES) default-world houses, make a small dataset from them, inspect it"
 	@echo "make draw        draw one house (SPLIT=, INDEX=, TARGET=) to $(OUT)/"
 	@echo "make stats       co-occurrence statistics over 200 procedural houses"
 	@echo "make data        the default training dataset -> $(DATA_OUT) (WORKERS=$(WORKERS))"
@@ -35,8 +35,11 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
+# The main job on the built-in world, small: houses drawn, a small dataset made and inspected.
 demo: $(STAMP)
 	$(PY) -m datagen.draw --split $(SPLIT) --count $(HOUSES) --target $(TARGET) --out $(OUT)
+	$(PY) -m datagen.generate --out data/datasets/demo --num-shards $(HOUSES) --episodes-per-shard 2 --workers $(WORKERS)
+	$(PY) -m datagen.inspect_store data/datasets/demo --png $(OUT)/samples_demo.png --target $(TARGET)
 
 INDEX ?= 0
 draw: $(STAMP)

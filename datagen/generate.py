@@ -1,14 +1,16 @@
-"""`make data`: random exploration in procedural houses emits training samples to Zarr shards.
+"""`make data`: random exploration emits (local map, ground-truth distance) samples to Zarr.
 
-    python -m datagen.generate --out data/datasets/default --shards 72 --workers 2
+    python -m datagen.generate --out data/datasets/default --workers 2
     python -m datagen.generate --config datagen/configs/paper.json --backend ray --address auto
+    python -m datagen.generate --scenes-dir /data/mp3d_val --out data/datasets/mp3d_val
 
-Shard s explores house s of the split (one house per shard, so every house's ground truth
-is written by exactly one worker): `episodes_per_shard` episodes from random traversable
-start poses, each `steps_per_episode` steps of RandomExp (or FrontierExp, for a
-`frontier_fraction` of the episodes), one sample every `sample_every_steps` steps. A shard
-depends only on (seed, shard index, config), so the dataset is the same bit for bit
-whatever the number of workers or the backend. A run that is killed and started again
+Shard s explores house first_house + s of the split, or floor s of the scans in
+`scenes_dir`: one house per shard, so every house's ground truth is written by exactly
+one worker. A shard holds `episodes_per_shard` episodes from random traversable start
+poses, each `steps_per_episode` steps of RandomExp (or FrontierExp, for a
+`frontier_fraction` of the episodes), with one sample every `sample_every_steps` steps.
+A shard depends only on (seed, shard index, config), so the dataset is the same bit for
+bit whatever the number of workers or the backend. A run that is killed and started again
 skips the complete shards and rewrites the others whole (datagen/store.py).
 
 This is the one module of datagen/ that uses the agent side (navigator's mapper and
@@ -25,6 +27,7 @@ import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
+from functools import lru_cache
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -34,13 +37,17 @@ from tqdm import tqdm
 from datagen.camera import Pose
 from datagen.geodesic import target_distance_maps
 from datagen.houses import GENERATOR_VERSION, SPLIT_SEEDS, generate_house_with_topdown, house_seed
+from datagen.scans import load_scan
+from datagen.scene import Scene
 from datagen.simulator import SimConfig, Simulator
+from datagen.topdown import TopDownMaps, compute_topdown
 from datagen.store import (
     StoreLayout, check_config_matches, complete_shards, create_store, open_store, pack_map, write_house_gt,
     write_shard,
 )
-from navigator.exploration import ExplorationObs, FrontierExp, RandomExp
+from navigator.exploration import ExplorationObs, FrontierExp, FrontierExpConfig, RandomExp, RandomExpConfig
 from navigator.mapper import MapperConfig, SemanticMapper
+from navigator.planner import PlannerConfig
 
 
 @dataclass(frozen=True)
@@ -49,7 +56,7 @@ class DataGenConfig:
 
     split: str = "train"
     first_house: int = 0  # shard s explores house first_house + s of the split
-    num_shards: int = 72
+    num_shards: int = 160
     episodes_per_shard: int = 5
     steps_per_episode: int = 200
     sample_every_steps: int = 8  # K: at most 2 m of walking or 240 deg of turning between samples
@@ -57,6 +64,10 @@ class DataGenConfig:
     semantic_mode: str = "gt"  # "gt" or "detector" (the "-GT" ablation trains on gt)
     collision: str = "stop"
     seed: int = 0
+    # A directory of imported scans to explore instead of procedural houses (Matterport3D
+    # .ply + .house pairs, or .glb/.gltf/.obj with a .labels.json sidecar): one shard per
+    # floor, in sorted order. Empty: the procedural houses of `split`.
+    scenes_dir: str = ""
 
     def __post_init__(self) -> None:
         if self.split not in SPLIT_SEEDS:
@@ -68,9 +79,14 @@ class DataGenConfig:
             raise ValueError("sample_every_steps must not exceed steps_per_episode")
         if not 0 <= self.frontier_fraction <= 1:
             raise ValueError(f"frontier_fraction must be a probability, got {self.frontier_fraction}")
-        start, stop = SPLIT_SEEDS[self.split]
-        if self.first_house < 0 or self.first_house + self.num_shards > stop - start:
-            raise ValueError(f"houses {self.first_house}..{self.first_house + self.num_shards - 1} exceed split {self.split!r}")
+        if self.scenes_dir:
+            n = len(scan_floors(self.scenes_dir))
+            what = f"the {n} scan floors in {self.scenes_dir}"
+        else:
+            start, stop = SPLIT_SEEDS[self.split]
+            n, what = stop - start, f"split {self.split!r}"
+        if self.first_house < 0 or self.first_house + self.num_shards > n:
+            raise ValueError(f"houses {self.first_house}..{self.first_house + self.num_shards - 1} exceed {what}")
         SimConfig(semantic_mode=self.semantic_mode, collision=self.collision)  # validates both
 
     @property
@@ -86,6 +102,36 @@ class DataGenConfig:
         return self.num_shards * self.samples_per_shard
 
 
+_SCAN_SUFFIXES = (".house", ".glb", ".gltf", ".obj")
+
+
+@lru_cache(maxsize=4)
+def scan_floors(scenes_dir: str) -> tuple[tuple[str, int], ...]:
+    """(scan path, floor index) of every floor of every scan in a directory, sorted."""
+    root = Path(scenes_dir)
+    if not root.is_dir():
+        raise FileNotFoundError(f"scene directory not found: {scenes_dir}")
+    paths = sorted(p for p in root.iterdir() if p.suffix.lower() in _SCAN_SUFFIXES)
+    if not paths:
+        raise ValueError(f"no scans in {scenes_dir}: expected .ply + .house pairs or .glb/.gltf/.obj with a .labels.json sidecar")
+    return tuple((str(p), k) for p in paths for k in range(len(load_scan(p))))
+
+
+def load_house(cfg: DataGenConfig, shard: int) -> tuple[int, Scene, TopDownMaps]:
+    """(house key, scene, top-down maps) of a shard: a procedural seed, or a scan floor's
+    index in `scan_floors`."""
+    index = cfg.first_house + shard
+    if not cfg.scenes_dir:
+        seed = house_seed(cfg.split, index)
+        return (seed, *generate_house_with_topdown(seed))
+    path, floor = scan_floors(cfg.scenes_dir)[index]
+    scene = load_scan(path)[floor]
+    td = compute_topdown(scene)
+    if not td.traversable.any():
+        raise ValueError(f"scan {path} floor {floor}: no traversable floor for a 0.18 m agent")
+    return index, scene, td
+
+
 @dataclass
 class ShardResult:
     shard: int
@@ -98,16 +144,23 @@ class ShardResult:
     steps: int = 0
 
 
+# Data generation replans the FMM field at most every 8 steps unless the map changes
+# within reach (see PlannerConfig.replan_every_steps): exploration only needs coverage,
+# and the field is the largest cost of a step.
+_PLANNER = PlannerConfig(replan_every_steps=8)
+
+
 def _policy(rng: np.random.Generator, cfg: DataGenConfig):
-    return FrontierExp() if rng.random() < cfg.frontier_fraction else RandomExp()
+    if rng.random() < cfg.frontier_fraction:
+        return FrontierExp(FrontierExpConfig(planner=_PLANNER))
+    return RandomExp(RandomExpConfig(planner=_PLANNER))
 
 
 def generate_shard(cfg: DataGenConfig, shard: int, mapper_cfg: MapperConfig | None = None) -> ShardResult:
     """All samples of one shard, in memory (pure: no I/O)."""
     t0 = time.perf_counter()
     mcfg = mapper_cfg or MapperConfig()
-    seed = house_seed(cfg.split, cfg.first_house + shard)
-    scene, td = generate_house_with_topdown(seed)
+    seed, scene, td = load_house(cfg, shard)
     gt = target_distance_maps(scene, td)
     rng = np.random.default_rng([cfg.seed, shard])
     sim = Simulator(scene, td, SimConfig(semantic_mode=cfg.semantic_mode, collision=cfg.collision), rng=rng)
@@ -184,7 +237,10 @@ def prepare_store(out: Path, cfg: DataGenConfig) -> list[int]:
         check_config_matches(root, cfg_dict)
     else:
         layout = StoreLayout(cfg.num_shards, cfg.samples_per_shard, MapperConfig().local_size_cells, MapperConfig().cell_size_m)
-        root = create_store(out, layout, {"generator": "distnav.datagen.generate", "generator_version": GENERATOR_VERSION, "config": cfg_dict, "seed": cfg.seed})
+        attrs = {"generator": "distnav.datagen.generate", "generator_version": GENERATOR_VERSION, "config": cfg_dict, "seed": cfg.seed}
+        if cfg.scenes_dir:  # house key i of the store is this floor
+            attrs["scan_floors"] = [list(f) for f in scan_floors(cfg.scenes_dir)]
+        root = create_store(out, layout, attrs)
     done = set(complete_shards(root).tolist())
     return [s for s in range(cfg.num_shards) if s not in done]
 

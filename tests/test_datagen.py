@@ -22,6 +22,8 @@ from datagen.inspect_store import bin_histograms, complete_indices, describe, sa
 from datagen.store import FORMAT_VERSION, HouseGTCache, crop_gt, open_store, unpack_maps
 from navigator.mapper import MapperConfig
 
+TARGET_INDEX = {"chair": 0, "couch": 1, "potted plant": 2, "bed": 3, "toilet": 4, "tv": 5}
+
 TINY = DataGenConfig(num_shards=3, episodes_per_shard=1, steps_per_episode=16, sample_every_steps=8, frontier_fraction=0.5)
 ARRAYS = ("maps", "window_rc", "agent_rc", "pose", "house", "episode", "step")
 
@@ -200,3 +202,52 @@ def test_generate_shard_is_pure_and_seeded():
     assert not np.array_equal(a.samples["pose"], c.samples["pose"])
     assert MapperConfig().local_size_cells == 240
     assert json.dumps(dataclasses.asdict(TINY))
+
+
+def _write_scan_room(folder: Path, name: str) -> None:
+    """A 4 x 3 m walled room with a chair and a bed, as a z-up GLB with a node sidecar."""
+    import trimesh
+
+    def box(lo, hi):
+        m = trimesh.creation.box(extents=np.subtract(hi, lo))
+        m.apply_translation(np.add(lo, hi) / 2)
+        return m
+
+    sc = trimesh.Scene()
+    parts = {
+        "floor": box([-0.1, -0.1, -0.05], [4.1, 3.1, 0.0]),
+        "wall_s": box([-0.1, -0.1, 0], [4.1, 0.0, 2.5]), "wall_n": box([-0.1, 3.0, 0], [4.1, 3.1, 2.5]),
+        "wall_w": box([-0.1, -0.1, 0], [0.0, 3.1, 2.5]), "wall_e": box([4.0, -0.1, 0], [4.1, 3.1, 2.5]),
+        "chair": box([0.5, 0.5, 0], [0.95, 0.95, 0.9]), "bed": box([2.2, 1.0, 0], [3.9, 2.9, 0.55]),
+    }
+    for node, mesh in parts.items():
+        sc.add_geometry(mesh, node_name=node, geom_name=node)
+    sc.export(folder / f"{name}.glb")
+    labels = {"floor": "floor", "chair": "chair", "bed": "bed", **{k: "wall" for k in parts if k.startswith("wall")}}
+    (folder / f"{name}.labels.json").write_text(json.dumps({"format": "distnav-scan-labels", "version": 1, "up_axis": "z", "nodes": labels}))
+
+
+def test_data_from_a_directory_of_imported_scans(tmp_path):
+    scans = tmp_path / "scans"
+    scans.mkdir()
+    for name in ("room_a", "room_b"):
+        _write_scan_room(scans, name)
+    cfg = dataclasses.replace(TINY, num_shards=2, scenes_dir=str(scans))
+    out = tmp_path / "scans.zarr"
+    summary = run(out, cfg, workers=1, progress=False)
+    assert summary["samples"] == cfg.num_samples and summary["houses"] == 2
+    root = open_store(out)
+    assert [Path(p).name for p, _ in root.attrs["scan_floors"]] == ["room_a.glb", "room_b.glb"]
+    gt = root["gt"]["0"][...].astype(np.float32)
+    assert np.isfinite(gt[TARGET_INDEX["chair"]]).any() and np.isinf(gt[TARGET_INDEX["tv"]]).all()
+    m = unpack_maps(root["maps"][0])
+    assert m[0].any() and m[1].any()
+
+
+def test_scene_directory_errors_name_it(tmp_path):
+    with pytest.raises(FileNotFoundError, match="scene directory not found: .*nowhere"):
+        DataGenConfig(scenes_dir=str(tmp_path / "nowhere"), num_shards=1)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(ValueError, match="no scans in .*empty"):
+        DataGenConfig(scenes_dir=str(empty), num_shards=1)

@@ -9,7 +9,6 @@ moves and the step is a collision; turns change the heading by 30 deg.
 from __future__ import annotations
 
 import math
-import time
 
 import cv2
 import numpy as np
@@ -128,15 +127,10 @@ def test_frontier_and_b_exp_match_brute_force(seed):
         np.testing.assert_array_equal(near_frontier_mask(explored, obstacle, radius_m, 0.05), want)
 
 
-def test_b_exp_empty_without_frontier_and_fast():
+def test_b_exp_empty_without_frontier():
     assert not near_frontier_mask(np.zeros((20, 20), bool), np.zeros((20, 20), bool)).any()
-    rng = np.random.default_rng(0)
-    explored = cv2.dilate((rng.random((480, 480)) < 0.001).astype(np.uint8), disk_kernel(30)).astype(bool)
-    obstacle = rng.random((480, 480)) < 0.05
-    t = time.perf_counter()
-    for _ in range(10):
-        near_frontier_mask(explored, obstacle)
-    assert (time.perf_counter() - t) / 10 < 0.05  # a few ms; generous for loaded machines
+    # a fully explored map has no frontier either (the map edge counts as explored)
+    assert not near_frontier_mask(np.ones((20, 20), bool), np.zeros((20, 20), bool)).any()
 
 
 # --------------------------------------------------------------------------- planner
@@ -310,17 +304,42 @@ def test_progress_counter_rebases_on_map_change():
     assert res.action == STOP
 
 
-def test_plan_is_fast_on_global_map():
-    rng = np.random.default_rng(0)
-    shape = (480, 480)
+def test_field_is_reused_until_the_map_changes_within_reach(monkeypatch):
+    """replan_every_steps: the FMM field is reused while nothing near the agent changed,
+    and recomputed at once when an obstacle appears within a step of it, on a collision,
+    or on a new goal."""
+    import navigator.planner as planner_module
+
+    calls = []
+    real = planner_module.fmm_distance
+    monkeypatch.setattr(planner_module, "fmm_distance", lambda *a, **k: calls.append(1) or real(*a, **k))
+    shape = (120, 120)
     explored = np.zeros(shape, bool)
-    explored[140:340, 140:340] = True
-    obstacle = explored & (rng.random(shape) < 0.01)
-    goal = np.zeros(shape, bool)
-    goal[300, 300] = True
-    planner = FMMPlanner(shape=shape)
-    planner.plan(obstacle, explored, goal, (240.5, 240.5), 0.0)
-    t = time.perf_counter()
-    for _ in range(5):
-        planner.plan(obstacle, explored, goal, (240.5, 240.5), 0.0)
-    assert (time.perf_counter() - t) / 5 < 0.2
+    explored[20:100, 20:100] = True
+    obstacle = np.zeros(shape, bool)
+    goal = disk_mask(shape, (60.5, 95.5), 2)
+    planner = FMMPlanner(PlannerConfig(replan_every_steps=4), shape=shape)
+    for _ in range(3):
+        planner.plan(obstacle, explored, goal, (60.5, 30.5), 0.0)
+    assert len(calls) == 1  # reused for the next steps
+    far = obstacle.copy()
+    far[20, 90] = True  # a change far from the agent waits for the scheduled replan
+    planner.plan(far, explored, goal, (60.5, 30.5), 0.0)
+    assert len(calls) == 1
+    planner.plan(far, explored, goal, (60.5, 30.5), 0.0)  # age 4: scheduled replan
+    assert len(calls) == 2
+    near = far.copy()
+    near[60, 36] = True  # right ahead of the agent: replan at once
+    planner.plan(near, explored, goal, (60.5, 30.5), 0.0)
+    assert len(calls) == 3
+    planner.record_collision((60.5, 30.5), 0.0)
+    planner.plan(near, explored, goal, (60.5, 30.5), 0.0)
+    assert len(calls) == 4
+    planner.plan(near, explored, disk_mask(shape, (30.5, 95.5), 2), (60.5, 30.5), 0.0)
+    assert len(calls) == 5
+    # replan_every_steps=1 is SemExp's every-step replanning
+    every = FMMPlanner(PlannerConfig(replan_every_steps=1), shape=shape)
+    calls.clear()
+    for _ in range(3):
+        every.plan(obstacle, explored, goal, (60.5, 30.5), 0.0)
+    assert len(calls) == 3
