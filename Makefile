@@ -14,7 +14,7 @@ PYTEST_ARGS ?=
 WORKERS     ?= 2
 DATA_OUT    ?= data/datasets/default
 
-.PHONY: help install demo draw stats bench bench-world bench-data data data-paper inspect test clean-venv
+.PHONY: help install demo draw stats bench bench-world bench-data bench-train data data-paper inspect train ablate test clean-venv
 
 help:
 	@echo "make demo        draw $(HOUSES) default-world houses, make a small dataset from them, inspect it"
@@ -23,7 +23,9 @@ help:
 	@echo "make data        the default training dataset -> $(DATA_OUT) (WORKERS=$(WORKERS))"
 	@echo "make data-paper  the paper-scale dataset (1.2 M samples; see README for time and disk)"
 	@echo "make inspect     metadata, bin histograms and a PNG of samples of $(DATA_OUT)"
-	@echo "make bench       world and data-generation benchmarks"
+	@echo "make train       train the default model on $(DATA_OUT) (CPU, about an hour) and export it"
+	@echo "make ablate      the five partitions and the regression variant, one table"
+	@echo "make bench       world, data-generation and training benchmarks"
 	@echo "make test        create the environment if needed and run the test suite"
 
 $(STAMP): pyproject.toml
@@ -48,13 +50,35 @@ draw: $(STAMP)
 stats: $(STAMP)
 	$(PY) -m datagen.stats --houses 200
 
-bench: bench-world bench-data
+bench: bench-world bench-data bench-train
 
 bench-world: $(STAMP)
 	$(PY) -m datagen.bench_world
 
-bench-data: $(STAMP)
+bench-bench-train: $(STAMP)
+	$(PY) -m model.bench_train --store $(DATA_OUT)
+
+TRAIN_ARGS ?=
+train: $(STAMP)
+	$(PY) -m model.train fit --config model/configs/default.yaml $(TRAIN_ARGS)
+
+ABLATE_ARGS ?=
+ablate: $(STAMP)
+	$(PY) -m model.ablate --config model/configs/default.yaml --out data/ablate $(ABLATE_ARGS)
+
+data: $(STAMP)
 	$(PY) -m datagen.bench_data
+
+bench-train: $(STAMP)
+	$(PY) -m model.bench_train --store $(DATA_OUT)
+
+TRAIN_ARGS ?=
+train: $(STAMP)
+	$(PY) -m model.train fit --config model/configs/default.yaml $(TRAIN_ARGS)
+
+ABLATE_ARGS ?=
+ablate: $(STAMP)
+	$(PY) -m model.ablate --config model/configs/default.yaml --out data/ablate $(ABLATE_ARGS)
 
 data: $(STAMP)
 	$(PY) -m datagen.generate --out $(DATA_OUT) --workers $(WORKERS)

@@ -1,0 +1,79 @@
+"""Labels, losses and metrics of the distance model (DESIGN.md sections 2 and 3).
+
+- Bins come from the stored continuous distance at load time, for any partition.
+- The classification loss is pixel-wise cross-entropy, weighted 5 (nearest bin) .. 1
+  (farthest), taken only on B_exp (cells within 1 m of the exploration frontier) and
+  averaged over those cells, per target group, then over targets.
+- The regression variant predicts metres per target; its loss is a masked Huber loss on
+  the distance clipped to `max_distance_m` (+inf counts as that maximum).
+- Metrics: a bin confusion matrix accumulated over B_exp, from which per-bin precision and
+  recall (the paper's table I) and per-target accuracy follow.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+import torch.nn.functional as F
+
+from datagen.bins import class_weights, validate_partition
+
+
+def bins_from_distance(distance_m: torch.Tensor, partition_m: Sequence[float]) -> torch.Tensor:
+    """int64 bin index per cell; +inf falls in the last bin (same rule as datagen.bins)."""
+    edges = torch.tensor(validate_partition(partition_m)[:-1], dtype=distance_m.dtype, device=distance_m.device)
+    return torch.bucketize(distance_m, edges, right=True)
+
+
+def masked_mean(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean of `values` over the masked cells of each target group, then over targets.
+
+    values (B, T, H, W); mask (B, H, W). A batch without a masked cell gives 0 (and no
+    gradient), not NaN.
+    """
+    m = mask.unsqueeze(1).to(values.dtype)
+    count = m.sum(dim=(0, 2, 3)).clamp_min(1.0)
+    per_target = (values * m).sum(dim=(0, 2, 3)) / count
+    return per_target.mean()
+
+
+def weighted_ce_loss(logits: torch.Tensor, bins: torch.Tensor, mask: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+    """logits (B, T, n_b, H, W), bins (B, T, H, W) int64, mask (B, H, W) bool."""
+    b, t, nb, h, w = logits.shape
+    ce = F.cross_entropy(logits.reshape(b * t, nb, h, w).float(), bins.reshape(b * t, h, w), reduction="none")
+    ce = ce.view(b, t, h, w) * weights[bins]
+    return masked_mean(ce, mask)
+
+
+def regression_loss(pred_m: torch.Tensor, distance_m: torch.Tensor, mask: torch.Tensor, max_distance_m: float, huber_delta_m: float = 1.0) -> torch.Tensor:
+    target = distance_m.clamp(max=max_distance_m)  # +inf -> the maximum
+    err = F.huber_loss(pred_m.float(), target.float(), reduction="none", delta=huber_delta_m)
+    return masked_mean(err, mask)
+
+
+def bin_weights(n_bins: int, device=None) -> torch.Tensor:
+    return torch.as_tensor(class_weights(n_bins), dtype=torch.float32, device=device)
+
+
+def confusion(pred_bins: torch.Tensor, bins: torch.Tensor, mask: torch.Tensor, n_bins: int) -> torch.Tensor:
+    """(T, n_b, n_b) int64 counts [target, true bin, predicted bin] over the masked cells."""
+    t = bins.shape[1]
+    m = mask.unsqueeze(1).expand_as(bins)
+    tgt = torch.arange(t, device=bins.device).view(1, t, 1, 1).expand_as(bins)
+    idx = (tgt[m] * n_bins + bins[m]) * n_bins + pred_bins[m]
+    return torch.bincount(idx, minlength=t * n_bins * n_bins).view(t, n_bins, n_bins)
+
+
+def confusion_metrics(conf: torch.Tensor) -> dict[str, torch.Tensor]:
+    """Per-bin precision and recall (pooled over targets), their means, per-target accuracy."""
+    c = conf.sum(0).double()
+    tp = torch.diagonal(c)
+    precision = tp / c.sum(0).clamp_min(1)
+    recall = tp / c.sum(1).clamp_min(1)
+    per_t = conf.double()
+    acc = torch.diagonal(per_t, dim1=1, dim2=2).sum(1) / per_t.sum((1, 2)).clamp_min(1)
+    return {
+        "precision": precision, "recall": recall,
+        "mean_precision": precision.mean(), "mean_recall": recall.mean(), "target_accuracy": acc,
+    }

@@ -1,0 +1,154 @@
+"""The LightningModule: the UNet, its loss on B_exp, validation metrics, image panels, export.
+
+One `_common_step(batch, stage)` serves train / val / test and logs f"{stage}_loss".
+Validation accumulates a bin confusion matrix over B_exp and logs the paper's table I
+metrics: per-bin precision and recall and their means, plus per-target accuracy; the
+regression variant also logs its MAE (metres, on the clipped distance) and the same bin
+metrics after binning its prediction with the default partition.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import lightning as L
+import torch
+
+from datagen.bins import DEFAULT_PARTITION_M, validate_partition
+from datagen.categories import TARGET_CATEGORIES
+from model.export import ExportConfig, save_export
+from model.losses import (
+    bin_weights, bins_from_distance, confusion, confusion_metrics, regression_loss, weighted_ce_loss,
+)
+from model.network import DistanceUNet, UNetConfig
+
+
+class DistanceModel(L.LightningModule):
+    def __init__(
+        self,
+        width: int = 16,
+        partition_m: list[float] = [1.0, 2.0, 4.0, 8.0, math.inf],  # noqa: B006 (CLI literal)
+        regression: bool = False,
+        max_distance_m: float = 12.0,
+        lr: float = 1e-3,
+        weight_decay: float = 0.0,
+        channels_last: bool = True,
+        frontier_radius_m: float = 1.0,
+        log_images: bool = True,
+    ):
+        super().__init__()
+        self.save_hyperparameters()
+        self.partition = validate_partition(partition_m)
+        # metrics of the regression variant bin its prediction with the default partition
+        self.metric_partition = validate_partition(DEFAULT_PARTITION_M) if regression else self.partition
+        if max_distance_m <= 0 or lr <= 0:
+            raise ValueError(f"max_distance_m and lr must be > 0, got {max_distance_m}, {lr}")
+        nb = 0 if regression else len(self.partition)
+        self.net = DistanceUNet(UNetConfig(num_bins=nb, width=width))
+        if channels_last:
+            self.net = self.net.to(memory_format=torch.channels_last)
+        self.register_buffer("weights", bin_weights(max(nb, 2)), persistent=False)
+        self._conf: torch.Tensor | None = None
+        self._abs_err = [0.0, 0.0]
+        self._panel: dict | None = None
+
+    def forward(self, maps: torch.Tensor) -> torch.Tensor:
+        x = maps.float()
+        if self.hparams.channels_last:
+            x = x.contiguous(memory_format=torch.channels_last)
+        return self.net.split_targets(self.net(x))
+
+    def _common_step(self, batch: dict, stage: str, batch_idx: int) -> torch.Tensor:
+        dist = batch["distance"].float()
+        mask = batch["mask"].bool()
+        out = self(batch["map"])
+        if self.hparams.regression:
+            loss = regression_loss(out, dist, mask, self.hparams.max_distance_m)
+            pred_bins = bins_from_distance(out.detach().float().clamp_min(0), self.metric_partition)
+        else:
+            bins = bins_from_distance(dist, self.partition)
+            loss = weighted_ce_loss(out, bins, mask, self.weights)
+            pred_bins = out.detach().argmax(2)
+        if not torch.isfinite(loss):
+            raise FloatingPointError(
+                f"non-finite {stage} loss ({loss.item()}) at global step {self.global_step}, batch {batch_idx}: "
+                "lower the learning rate, or check the data (python -m datagen.inspect_store)"
+            )
+        self.log(f"{stage}_loss", loss, prog_bar=True, on_step=stage == "train", on_epoch=True, batch_size=len(dist), sync_dist=stage != "train")
+        if stage != "train":
+            true_bins = bins_from_distance(dist, self.metric_partition)
+            conf = confusion(pred_bins, true_bins, mask, len(self.metric_partition))
+            self._conf = conf if self._conf is None else self._conf + conf
+            if self.hparams.regression:
+                err = (out.detach().float() - dist.clamp(max=self.hparams.max_distance_m)).abs()
+                m = mask.unsqueeze(1).expand_as(err)
+                self._abs_err[0] += float(err[m].sum())
+                self._abs_err[1] += float(m.sum())
+            if self._panel is None and self.hparams.log_images:
+                self._panel = {"map": batch["map"][0].cpu(), "pred": pred_bins[0].cpu(), "true": true_bins[0].cpu(), "mask": mask[0].cpu()}
+        return loss
+
+    def training_step(self, batch, batch_idx):
+        return self._common_step(batch, "train", batch_idx)
+
+    def validation_step(self, batch, batch_idx):
+        return self._common_step(batch, "val", batch_idx)
+
+    def test_step(self, batch, batch_idx):
+        return self._common_step(batch, "test", batch_idx)
+
+    def predict_step(self, batch, batch_idx):
+        return self(batch["map"])
+
+    def _epoch_metrics(self, stage: str) -> None:
+        if self._conf is None:
+            return
+        conf = self._conf
+        if self.trainer is not None and self.trainer.world_size > 1:
+            conf = self.all_gather(conf).sum(0)
+        m = confusion_metrics(conf)
+        self.log(f"{stage}_mean_precision", m["mean_precision"].float(), sync_dist=False)
+        self.log(f"{stage}_mean_recall", m["mean_recall"].float(), sync_dist=False)
+        for i in range(len(m["precision"])):
+            self.log(f"{stage}_precision_bin{i}", m["precision"][i].float())
+            self.log(f"{stage}_recall_bin{i}", m["recall"][i].float())
+        for i, t in enumerate(TARGET_CATEGORIES):
+            self.log(f"{stage}_accuracy_{t.replace(' ', '_')}", m["target_accuracy"][i].float())
+        if self.hparams.regression and self._abs_err[1] > 0:
+            self.log(f"{stage}_mae_m", self._abs_err[0] / self._abs_err[1])
+        self.last_metrics = {k: v.tolist() for k, v in m.items()}
+        self._log_panel(stage)
+        self._conf, self._abs_err, self._panel = None, [0.0, 0.0], None
+
+    def _log_panel(self, stage: str) -> None:
+        """Map, prediction, GT bins and loss mask of one sample (first target) to TensorBoard."""
+        p = self._panel
+        logger = getattr(self, "logger", None)
+        if p is None or logger is None or not hasattr(getattr(logger, "experiment", None), "add_image"):
+            return
+        nb = len(self.metric_partition)
+        occupancy = (p["map"][0].float() * 0.6 + p["map"][1].float() * 0.4)
+        tiles = [occupancy, p["pred"][0].float() / (nb - 1), p["true"][0].float() / (nb - 1), p["mask"].float()]
+        img = torch.cat([t.flip(0) for t in tiles], dim=1).clamp(0, 1).unsqueeze(0)
+        logger.experiment.add_image(f"{stage}/map_pred_gt_mask", img, self.current_epoch)
+
+    def on_validation_epoch_end(self) -> None:
+        self._epoch_metrics("val")
+
+    def on_test_epoch_end(self) -> None:
+        self._epoch_metrics("test")
+
+    def configure_optimizers(self):
+        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+
+    def export(self, folder: str | Path, provenance: dict | None = None) -> Path:
+        net = DistanceUNet(self.net.config)
+        net.load_state_dict({k: v.contiguous() for k, v in self.net.state_dict().items()})
+        cfg = ExportConfig(
+            network=net.config, partition_m=None if self.hparams.regression else tuple(self.partition),
+            max_distance_m=self.hparams.max_distance_m, frontier_radius_m=self.hparams.frontier_radius_m,
+            provenance=provenance or {},
+        )
+        return save_export(net, folder, cfg)
+

@@ -1,0 +1,101 @@
+"""The distance-prediction network: a fully convolutional ResBlock UNet (DESIGN.md section 2).
+
+    net = DistanceUNet(UNetConfig(width=16))
+    logits = net(maps)            # (B, 17, 240, 240) -> (B, n_T * n_b, 240, 240)
+    net.split_targets(logits)     # -> (B, n_T, n_b, 240, 240): one group of n_b bins per target
+
+A stem, 3 downsampling ResBlocks (240 -> 120 -> 60 -> 30), 3 upsampling ResBlocks that each
+concatenate the same-level feature map, and a 1x1 head with n_b x n_T channels, or n_T
+for the regression variant (metres). A plain nn.Module: no Lightning here, so the navigator
+loads it from an export without training dependencies.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+@dataclass(frozen=True)
+class UNetConfig:
+    in_channels: int = 17
+    num_targets: int = 6
+    num_bins: int = 5  # 0: the regression variant (one channel per target, in metres)
+    # 16 trains at a useful speed on a CPU (a few samples/s with bf16 + channels_last) and
+    # has ~0.5 M parameters, a 2 MB export; 32 is 3-4x slower for the same data.
+    width: int = 16
+
+    def __post_init__(self) -> None:
+        if self.in_channels < 1 or self.num_targets < 1:
+            raise ValueError(f"in_channels and num_targets must be >= 1, got {self.in_channels}, {self.num_targets}")
+        if self.num_bins == 1 or self.num_bins < 0:
+            raise ValueError(f"num_bins must be 0 (regression) or >= 2, got {self.num_bins}")
+        if self.width < 1:
+            raise ValueError(f"width must be >= 1, got {self.width}")
+
+    @property
+    def out_channels(self) -> int:
+        return self.num_targets * (self.num_bins or 1)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class ResBlock(nn.Module):
+    """conv3x3-BN-ReLU-conv3x3-BN plus a (projected) skip, then ReLU; stride 2 downsamples."""
+
+    def __init__(self, cin: int, cout: int, stride: int = 1):
+        super().__init__()
+        self.conv1 = nn.Conv2d(cin, cout, 3, stride, 1, bias=False)
+        self.bn1 = nn.BatchNorm2d(cout)
+        self.conv2 = nn.Conv2d(cout, cout, 3, 1, 1, bias=False)
+        self.bn2 = nn.BatchNorm2d(cout)
+        self.skip = None
+        if stride != 1 or cin != cout:
+            self.skip = nn.Sequential(nn.Conv2d(cin, cout, 1, stride, bias=False), nn.BatchNorm2d(cout))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = F.relu(self.bn1(self.conv1(x)))
+        y = self.bn2(self.conv2(y))
+        return F.relu(y + (x if self.skip is None else self.skip(x)))
+
+
+class DistanceUNet(nn.Module):
+    def __init__(self, config: UNetConfig | None = None):
+        super().__init__()
+        self.config = cfg = config or UNetConfig()
+        w = cfg.width
+        self.stem = nn.Sequential(nn.Conv2d(cfg.in_channels, w, 3, 1, 1, bias=False), nn.BatchNorm2d(w), nn.ReLU())
+        self.down1 = ResBlock(w, 2 * w, stride=2)  # 1/2
+        self.down2 = ResBlock(2 * w, 4 * w, stride=2)  # 1/4
+        self.down3 = ResBlock(4 * w, 8 * w, stride=2)  # 1/8
+        self.up3 = ResBlock(8 * w + 4 * w, 4 * w)  # back to 1/4, with down2's features
+        self.up2 = ResBlock(4 * w + 2 * w, 2 * w)  # 1/2, with down1's
+        self.up1 = ResBlock(2 * w + w, w)  # full size, with the stem's
+        self.head = nn.Conv2d(w, cfg.out_channels, 1)
+
+    @staticmethod
+    def _up(x: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
+        # to the skip's exact size, so odd map sizes work too
+        return torch.cat([F.interpolate(x, size=like.shape[-2:], mode="bilinear", align_corners=False), like], 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        s0 = self.stem(x)
+        s1 = self.down1(s0)
+        s2 = self.down2(s1)
+        s3 = self.down3(s2)
+        u = self.up3(self._up(s3, s2))
+        u = self.up2(self._up(u, s1))
+        u = self.up1(self._up(u, s0))
+        return self.head(u)
+
+    def split_targets(self, out: torch.Tensor) -> torch.Tensor:
+        """(B, n_T * n_b, H, W) -> (B, n_T, n_b, H, W); regression: (B, n_T, H, W) as is."""
+        cfg = self.config
+        if cfg.num_bins == 0:
+            return out
+        b, _, h, w = out.shape
+        return out.view(b, cfg.num_targets, cfg.num_bins, h, w)
