@@ -55,18 +55,7 @@ bench: bench-world bench-data bench-train
 bench-world: $(STAMP)
 	$(PY) -m datagen.bench_world
 
-bench-bench-train: $(STAMP)
-	$(PY) -m model.bench_train --store $(DATA_OUT)
-
-TRAIN_ARGS ?=
-train: $(STAMP)
-	$(PY) -m model.train fit --config model/configs/default.yaml $(TRAIN_ARGS)
-
-ABLATE_ARGS ?=
-ablate: $(STAMP)
-	$(PY) -m model.ablate --config model/configs/default.yaml --out data/ablate $(ABLATE_ARGS)
-
-data: $(STAMP)
+bench-data: $(STAMP)
 	$(PY) -m datagen.bench_data
 
 bench-train: $(STAMP)

@@ -54,9 +54,12 @@ class DistanceDataModule(L.LightningDataModule):
 
     def _loader(self, ds: ShardSamples) -> DataLoader:
         hp = self.hparams
+        # spawned, not forked, workers: a forked child inherits Zarr's asyncio loop thread
+        # state from the parent (which opened the stores in setup) and can read fill values
         return DataLoader(
             ds, batch_size=hp.batch_size, num_workers=hp.num_workers, pin_memory=hp.pin_memory,
             persistent_workers=hp.num_workers > 0, drop_last=False,
+            multiprocessing_context="spawn" if hp.num_workers > 0 else None,
         )
 
     def train_dataloader(self) -> DataLoader:

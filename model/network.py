@@ -53,14 +53,21 @@ class ResBlock(nn.Module):
         self.bn1 = nn.BatchNorm2d(cout)
         self.conv2 = nn.Conv2d(cout, cout, 3, 1, 1, bias=False)
         self.bn2 = nn.BatchNorm2d(cout)
+        self.stride = stride
         self.skip = None
         if stride != 1 or cin != cout:
-            self.skip = nn.Sequential(nn.Conv2d(cin, cout, 1, stride, bias=False), nn.BatchNorm2d(cout))
+            # a 1x1 conv with stride 1 on the subsampled input, the same as stride 2: torch
+            # 2.13's CPU backward of a strided 1x1 conv in channels_last with < 16 input
+            # channels corrupts memory (double free / segfault, e.g. width 4 or 8)
+            self.skip = nn.Sequential(nn.Conv2d(cin, cout, 1, 1, bias=False), nn.BatchNorm2d(cout))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         y = F.relu(self.bn1(self.conv1(x)))
         y = self.bn2(self.conv2(y))
-        return F.relu(y + (x if self.skip is None else self.skip(x)))
+        if self.skip is None:
+            return F.relu(y + x)
+        s = self.stride
+        return F.relu(y + self.skip(x[..., ::s, ::s] if s != 1 else x))
 
 
 class DistanceUNet(nn.Module):

@@ -65,3 +65,17 @@ class SceneKit:
 def scene_kit():
     """A factory: each call gives a fresh SceneKit."""
     return SceneKit
+
+
+@pytest.fixture(scope="session")
+def tiny_model_store(tmp_path_factory):
+    """A tiny dataset store for the model tests, made once per test session (per xdist
+    worker): 4 houses, one shard each, 2 samples per shard. Four, not three, so that a
+    half/half house split still gives every rank of a 2-process DDP run a train and a
+    validation shard."""
+    from datagen.generate import DataGenConfig, run
+
+    out = tmp_path_factory.mktemp("model_data") / "tiny.zarr"
+    cfg = DataGenConfig(num_shards=4, episodes_per_shard=1, steps_per_episode=16, sample_every_steps=8)
+    run(out, cfg, workers=1, progress=False)
+    return out

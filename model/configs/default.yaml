@@ -6,7 +6,10 @@ trainer:
   devices: 1
   precision: bf16-mixed     # measured faster than fp32 on this CPU (make bench-train)
   max_epochs: 2
+  max_time: "00:00:50:00"   # `make train` stays within an hour on 2 cores, validation included
   log_every_n_steps: 20
+  val_check_interval: 250   # train batches between validations (the time limit may end an epoch)
+  limit_val_batches: 60     # 480 validation samples from the held-out houses
   default_root_dir: data/runs/default
   logger:
     - class_path: lightning.pytorch.loggers.TensorBoardLogger

@@ -1,0 +1,562 @@
+"""The distance model without training: network shapes, labels and losses, metrics, the
+export format and its loader, and the shard-aware dataset and data module."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+from torch.utils.data import DataLoader
+
+import model.dataset as dataset_mod
+from datagen.bins import DEFAULT_PARTITION_M, PAPER_PARTITIONS_M, class_weights, distance_to_bins
+from datagen.store import HouseGTCache, StoreLayout, create_store, open_store, unpack_maps
+from model.datamodule import DistanceDataModule
+from model.dataset import ShardSamples, list_shards, split_by_house
+from model.export import EXPORT_VERSION, ExportConfig, load_export, save_export
+from model.losses import (
+    bin_weights, bins_from_distance, confusion, confusion_metrics, masked_mean, regression_loss, weighted_ce_loss,
+)
+from model.network import DistanceUNet, ResBlock, UNetConfig
+from navigator.frontier import near_frontier_mask
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+# --------------------------------------------------------------------------- network
+
+
+def test_classification_head_has_one_group_of_bins_per_target():
+    net = DistanceUNet(UNetConfig(width=4)).eval()
+    with torch.no_grad():
+        out = net(torch.rand(2, 17, 240, 240))
+    assert out.shape == (2, 6 * 5, 240, 240)
+    split = net.split_targets(out)
+    assert split.shape == (2, 6, 5, 240, 240)
+    # target t's bins are channels t*n_b .. t*n_b + n_b - 1
+    assert torch.equal(split[:, 3, 2], out[:, 3 * 5 + 2])
+    assert torch.equal(split[:, 5, 4], out[:, 29])
+
+
+@pytest.mark.parametrize("num_bins", [2, 3, 4])
+def test_head_follows_the_bin_count(num_bins):
+    net = DistanceUNet(UNetConfig(width=4, num_bins=num_bins)).eval()
+    with torch.no_grad():
+        out = net(torch.rand(1, 17, 32, 32))
+    assert out.shape == (1, 6 * num_bins, 32, 32)
+    assert net.split_targets(out).shape == (1, 6, num_bins, 32, 32)
+
+
+def test_regression_head_has_one_channel_per_target():
+    net = DistanceUNet(UNetConfig(width=4, num_bins=0)).eval()
+    with torch.no_grad():
+        out = net(torch.rand(2, 17, 40, 40))
+    assert out.shape == (2, 6, 40, 40)
+    assert net.split_targets(out) is out
+
+
+@pytest.mark.parametrize("hw", [(37, 53), (241, 239), (15, 16), (1, 1)])
+def test_odd_map_sizes_keep_their_size(hw):
+    net = DistanceUNet(UNetConfig(width=4)).eval()
+    with torch.no_grad():
+        out = net(torch.rand(1, 17, *hw))
+    assert out.shape == (1, 30, *hw)
+
+
+def test_three_downsampling_and_three_upsampling_resblocks_with_skip_concatenation():
+    w = 4
+    net = DistanceUNet(UNetConfig(width=w)).eval()
+    blocks = [(name, m) for name, m in net.named_modules() if isinstance(m, ResBlock)]
+    assert len(blocks) == 6
+    sizes: list[tuple[str, int, int]] = []
+    hooks = [m.register_forward_hook(lambda mod, inp, out, n=name: sizes.append((n, inp[0].shape[1], out.shape[-1])))
+             for name, m in blocks]
+    with torch.no_grad():
+        net(torch.rand(1, 17, 240, 240))
+    for h in hooks:
+        h.remove()
+    # forward order: 3 halvings 240 -> 120 -> 60 -> 30, then 3 doublings back to 240
+    assert [s for _, _, s in sizes] == [120, 60, 30, 60, 120, 240]
+    downs = [m for _, m in blocks if m.conv1.stride == (2, 2)]
+    assert len(downs) == 3
+    # every up level reads the upsampled features concatenated with the same-level ones
+    in_ch = {n: c for n, c, _ in sizes}
+    assert in_ch["up3"] == 8 * w + 4 * w and in_ch["up2"] == 4 * w + 2 * w and in_ch["up1"] == 2 * w + w
+
+
+@pytest.mark.parametrize("width", [4, 8])
+def test_channels_last_backward_with_narrow_widths(width):
+    """Regression test: torch 2.13's CPU backward of a strided 1x1 conv in channels_last
+    with < 16 input channels corrupts memory (the process aborts); the ResBlock's skip
+    avoids that op."""
+    net = DistanceUNet(UNetConfig(width=width)).to(memory_format=torch.channels_last)
+    x = torch.rand(2, 17, 64, 64).contiguous(memory_format=torch.channels_last)
+    for _ in range(3):
+        net(x).square().mean().backward()
+    assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in net.parameters())
+
+
+def test_downsampling_skip_equals_a_strided_1x1_convolution():
+    torch.manual_seed(0)
+    block = ResBlock(4, 8, stride=2).eval()
+    for bn in (block.bn1, block.bn2, block.skip[1]):
+        bn.running_mean.uniform_(-1, 1)
+        bn.running_var.uniform_(0.5, 2)
+    for h in (16, 17):
+        x = torch.rand(2, 4, h, h + 2)
+        with torch.no_grad():
+            y = F.relu(block.bn1(block.conv1(x)))
+            y = block.bn2(block.conv2(y))
+            ref = F.relu(y + block.skip[1](F.conv2d(x, block.skip[0].weight, stride=2)))
+            assert torch.allclose(block(x), ref, atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "kwargs", [{"num_bins": 1}, {"num_bins": -1}, {"width": 0}, {"in_channels": 0}, {"num_targets": 0}]
+)
+def test_bad_unet_config_raises(kwargs):
+    with pytest.raises(ValueError, match=next(iter(kwargs))):
+        UNetConfig(**kwargs)
+
+
+# --------------------------------------------------------------------------- labels and losses
+
+
+def test_bins_from_distance_on_hand_values_of_the_default_partition():
+    d = torch.tensor([0.0, 0.5, 0.999, 1.0, 1.5, 2.0, 3.99, 4.0, 7.9, 8.0, 100.0, math.inf])
+    assert bins_from_distance(d, DEFAULT_PARTITION_M).tolist() == [0, 0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 4]
+    assert bins_from_distance(d, DEFAULT_PARTITION_M).dtype == torch.int64
+
+
+@pytest.mark.parametrize("partition", PAPER_PARTITIONS_M)
+def test_bins_from_distance_matches_datagen_bins(partition):
+    edges = [e for e in partition if math.isfinite(e)]
+    values = [0.0, 0.25, 1e4, math.inf]
+    for e in edges:
+        values += [e - 0.25, e, e + 0.25]
+    d = np.asarray(values, dtype=np.float32).reshape(1, 1, -1)
+    ours = bins_from_distance(torch.from_numpy(d), partition)
+    assert ours.shape == d.shape
+    assert ours.numpy().tolist() == distance_to_bins(d, partition).astype(np.int64).tolist()
+    # on a whole random map as well
+    rng = np.random.default_rng(0)
+    big = rng.uniform(0, 15, (6, 20, 20)).astype(np.float32)
+    big[:, ::3] = np.inf
+    assert np.array_equal(bins_from_distance(torch.from_numpy(big), partition).numpy(), distance_to_bins(big, partition))
+
+
+def hand_weighted_ce(logits, bins, mask, weights) -> float:
+    b, t, _, h, w = logits.shape
+    per_target = []
+    for ti in range(t):
+        total, count = 0.0, 0
+        for bi in range(b):
+            for r in range(h):
+                for c in range(w):
+                    if not mask[bi, r, c]:
+                        continue
+                    z = logits[bi, ti, :, r, c].astype(np.float64)
+                    k = int(bins[bi, ti, r, c])
+                    ce = -(z[k] - np.log(np.exp(z).sum()))
+                    total += weights[k] * ce
+                    count += 1
+        per_target.append(total / count if count else 0.0)
+    return float(np.mean(per_target))
+
+
+def random_case(seed: int, b=2, t=3, nb=4, h=3, w=5):
+    g = torch.Generator().manual_seed(seed)
+    logits = torch.randn(b, t, nb, h, w, generator=g)
+    bins = torch.randint(0, nb, (b, t, h, w), generator=g)
+    mask = torch.rand(b, h, w, generator=g) < 0.5
+    return logits, bins, mask
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_weighted_ce_loss_equals_a_hand_computation(seed):
+    logits, bins, mask = random_case(seed)
+    weights = bin_weights(4)
+    assert weights.tolist() == pytest.approx([5.0, 11 / 3, 7 / 3, 1.0])
+    loss = weighted_ce_loss(logits, bins, mask, weights)
+    assert float(loss) == pytest.approx(hand_weighted_ce(logits.numpy(), bins.numpy(), mask.numpy(), weights.numpy()), rel=1e-5)
+
+
+def test_default_bin_weights_are_5_to_1():
+    assert bin_weights(5).tolist() == [5.0, 4.0, 3.0, 2.0, 1.0]
+    assert np.allclose(class_weights(3), [5, 3, 1])
+
+
+def test_cells_outside_the_mask_change_nothing_and_get_no_gradient():
+    logits, bins, mask = random_case(4)
+    weights = bin_weights(4)
+    logits.requires_grad_(True)
+    loss = weighted_ce_loss(logits, bins, mask, weights)
+    loss.backward()
+    outside = ~mask.unsqueeze(1).unsqueeze(1).expand_as(logits)
+    assert outside.any() and (~outside).any()
+    assert torch.all(logits.grad[outside] == 0)
+    assert logits.grad[~outside].abs().sum() > 0
+    # anything at all outside the mask: logits and labels
+    wild = logits.detach().clone()
+    wild[outside] = 1e4 * torch.randn(int(outside.sum()))
+    other_bins = torch.where(mask.unsqueeze(1).expand_as(bins), bins, (bins + 1) % 4)
+    assert torch.equal(weighted_ce_loss(wild, other_bins, mask, weights), loss.detach())
+
+
+def test_empty_mask_gives_zero_loss_not_nan():
+    logits, bins, mask = random_case(5)
+    logits.requires_grad_(True)
+    empty = torch.zeros_like(mask)
+    loss = weighted_ce_loss(logits, bins, empty, bin_weights(4))
+    assert float(loss.detach()) == 0.0
+    loss.backward()
+    assert torch.all(logits.grad == 0)
+    pred = torch.zeros(2, 3, 3, 5, requires_grad=True)
+    reg = regression_loss(pred, torch.full((2, 3, 3, 5), math.inf), empty, 12.0)
+    assert float(reg.detach()) == 0.0
+    assert float(masked_mean(torch.ones(2, 3, 3, 5), empty)) == 0.0
+
+
+def test_regression_loss_treats_inf_as_the_maximum_distance():
+    g = torch.Generator().manual_seed(0)
+    pred = torch.rand(1, 2, 4, 4, generator=g) * 14
+    dist = torch.rand(1, 2, 4, 4, generator=g) * 10
+    dist[0, 0, :2] = math.inf
+    dist[0, 1, 3, 3] = 20.0  # beyond the maximum: clipped too
+    mask = torch.ones(1, 4, 4, dtype=torch.bool)
+    mask[0, 0, 0] = False
+    loss = regression_loss(pred, dist, mask, max_distance_m=12.0)
+    assert torch.isfinite(loss)
+    clipped = torch.where(torch.isinf(dist) | (dist > 12.0), torch.tensor(12.0), dist)
+    assert torch.equal(loss, regression_loss(pred, clipped, mask, max_distance_m=12.0))
+    # by hand: Huber (delta 1 m) per masked cell, mean per target, then over targets
+    err = (pred - clipped).abs()
+    hub = torch.where(err < 1.0, 0.5 * err**2, err - 0.5)
+    m = mask.unsqueeze(1).expand_as(hub)
+    per_target = [hub[:, t][m[:, t]].mean() for t in range(2)]
+    assert float(loss) == pytest.approx(float(sum(per_target) / 2), rel=1e-6)
+
+
+def test_confusion_and_its_metrics_on_a_hand_built_example():
+    # 1 sample, 2 targets, 1 x 5 cells, 3 bins; the last cell is outside the mask
+    true = torch.tensor([[[[0, 1, 2, 2, 0]], [[1, 1, 0, 2, 2]]]])
+    pred = torch.tensor([[[[0, 2, 2, 1, 1]], [[1, 0, 0, 2, 0]]]])
+    mask = torch.tensor([[[True, True, True, True, False]]])
+    conf = confusion(pred, true, mask, 3)
+    assert conf.shape == (2, 3, 3) and conf.dtype == torch.int64
+    expected = torch.zeros(2, 3, 3, dtype=torch.int64)
+    for t, cells in enumerate([[(0, 0), (1, 2), (2, 2), (2, 1)], [(1, 1), (1, 0), (0, 0), (2, 2)]]):
+        for tb, pb in cells:
+            expected[t, tb, pb] += 1
+    assert torch.equal(conf, expected)
+    m = confusion_metrics(conf)
+    # pooled over targets: rows = true bin, columns = predicted bin
+    pooled = expected.sum(0).double()  # [[2,0,0],[1,1,1],[0,1,2]]
+    assert pooled.tolist() == [[2, 0, 0], [1, 1, 1], [0, 1, 2]]
+    assert m["precision"].tolist() == pytest.approx([2 / 3, 1 / 2, 2 / 3])
+    assert m["recall"].tolist() == pytest.approx([1.0, 1 / 3, 2 / 3])
+    assert float(m["mean_precision"]) == pytest.approx((2 / 3 + 1 / 2 + 2 / 3) / 3)
+    assert float(m["mean_recall"]) == pytest.approx((1 + 1 / 3 + 2 / 3) / 3)
+    assert m["target_accuracy"].tolist() == pytest.approx([2 / 4, 3 / 4])
+
+
+def test_confusion_metrics_of_an_empty_confusion_are_zero_not_nan():
+    m = confusion_metrics(torch.zeros(6, 5, 5, dtype=torch.int64))
+    assert all(torch.isfinite(v).all() for v in m.values())
+    assert float(m["mean_precision"]) == 0.0
+
+
+# --------------------------------------------------------------------------- export
+
+
+def random_net(cfg: UNetConfig, seed: int = 0) -> DistanceUNet:
+    torch.manual_seed(seed)
+    net = DistanceUNet(cfg)
+    with torch.no_grad():
+        for mod in net.modules():
+            if isinstance(mod, torch.nn.BatchNorm2d):
+                mod.running_mean.uniform_(-0.5, 0.5)
+                mod.running_var.uniform_(0.5, 2.0)
+                mod.weight.uniform_(0.5, 1.5)
+                mod.bias.uniform_(-0.2, 0.2)
+                mod.num_batches_tracked.fill_(7)
+    return net.eval()
+
+
+@pytest.fixture
+def export_dir(tmp_path) -> Path:
+    net = random_net(UNetConfig(width=4))
+    return save_export(net, tmp_path / "export", ExportConfig(network=net.config, partition_m=DEFAULT_PARTITION_M,
+                                                              provenance={"note": "test"}))
+
+
+@pytest.mark.parametrize("regression", [False, True])
+def test_export_round_trip_is_bit_identical(tmp_path, regression):
+    cfg = UNetConfig(width=4, num_bins=0 if regression else 5)
+    net = random_net(cfg, seed=3)
+    part = None if regression else DEFAULT_PARTITION_M
+    save_export(net, tmp_path / "e", ExportConfig(network=cfg, partition_m=part, max_distance_m=10.0))
+    loaded, ecfg = load_export(tmp_path / "e")
+    assert not loaded.training
+    assert ecfg.network == cfg and ecfg.partition_m == part and ecfg.max_distance_m == 10.0
+    own, back = net.state_dict(), loaded.state_dict()
+    assert own.keys() == back.keys()
+    for k in own:
+        assert own[k].dtype == back[k].dtype and torch.equal(own[k], back[k]), k
+    x = torch.rand(2, 17, 48, 48)
+    with torch.no_grad():
+        assert torch.equal(net(x), loaded(x))
+    raw = json.loads((tmp_path / "e" / "config.json").read_text())
+    assert raw["format_version"] == EXPORT_VERSION
+    assert raw["partition_m"] == (None if regression else [1.0, 2.0, 4.0, 8.0, "inf"])
+
+
+def edit_config(folder: Path, fn) -> Path:
+    p = folder / "config.json"
+    d = json.loads(p.read_text())
+    fn(d)
+    p.write_text(json.dumps(d))
+    return p
+
+
+def test_export_of_another_format_version_is_refused(export_dir):
+    p = edit_config(export_dir, lambda d: d.update(format_version=EXPORT_VERSION + 1))
+    with pytest.raises(ValueError, match=rf"{p}.*format_version {EXPORT_VERSION + 1}"):
+        load_export(export_dir)
+
+
+def test_export_without_partition_is_refused(export_dir):
+    p = edit_config(export_dir, lambda d: d.pop("partition_m"))
+    with pytest.raises(ValueError, match=rf"{p}.*partition_m"):
+        load_export(export_dir)
+
+
+def test_export_whose_partition_contradicts_the_head_is_refused(export_dir):
+    p = edit_config(export_dir, lambda d: d.update(partition_m=[1.0, 2.0, "inf"]))
+    with pytest.raises(ValueError, match=rf"{p}.*3 bins"):
+        load_export(export_dir)
+
+
+def test_export_whose_architecture_contradicts_the_weights_is_refused(export_dir):
+    edit_config(export_dir, lambda d: d["network"].update(width=8))
+    with pytest.raises(ValueError, match=r"model\.safetensors does not match the architecture in config\.json.*wrong shape"):
+        load_export(export_dir)
+
+
+@pytest.mark.parametrize("name", ["config.json", "model.safetensors"])
+def test_export_with_a_missing_file_is_refused(export_dir, name):
+    (export_dir / name).unlink()
+    with pytest.raises(FileNotFoundError, match=rf"{export_dir}.*missing {name}"):
+        load_export(export_dir)
+
+
+def test_export_with_broken_json_is_refused(export_dir):
+    (export_dir / "config.json").write_text("{not json")
+    with pytest.raises(ValueError, match=r"config\.json: not valid JSON"):
+        load_export(export_dir)
+
+
+def test_loading_an_export_does_not_import_lightning(export_dir):
+    code = ("import model.export, sys; from model.export import load_export; "
+            f"load_export({str(export_dir)!r}); print('lightning' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=120,
+                         check=False)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "False"
+
+
+# --------------------------------------------------------------------------- dataset and data module
+
+
+def test_split_by_house_is_disjoint_complete_and_seeded():
+    # 2 stores x 5 houses x 3 shards; the same seed number in both stores is two houses
+    keys, house = [], {}
+    for si in range(2):
+        for h in range(5):
+            for j in range(3):
+                k = (si, h * 3 + j)
+                keys.append(k)
+                house[k] = (si, 100 + h)
+    train, val = split_by_house(keys, house, 0.3, seed=1)
+    assert sorted(train + val) == sorted(keys)
+    assert {house[k] for k in train}.isdisjoint({house[k] for k in val})
+    assert len({house[k] for k in val}) == 3  # round(0.3 * 10 houses)
+    assert split_by_house(keys, house, 0.3, seed=1) == (train, val)
+    others = {tuple(split_by_house(keys, house, 0.3, seed=s)[1]) for s in range(2, 8)}
+    assert len(others | {tuple(val)}) > 1
+    # a tiny fraction still holds out one house, and never all of them
+    _, v = split_by_house(keys, house, 0.01, seed=0)
+    assert len({house[k] for k in v}) == 1
+    t, v = split_by_house(keys[:3], house, 0.5, seed=0)  # one house only: all of it trains
+    assert t == keys[:3] and v == []
+
+
+def test_list_shards_and_the_split_of_a_real_store(tiny_model_store):
+    keys, house = list_shards([str(tiny_model_store)])
+    root = open_store(tiny_model_store)
+    assert keys == [(0, s) for s in range(4)]
+    assert [house[k][1] for k in keys] == [int(root["house"][2 * s]) for s in range(4)]
+    train, val = split_by_house(keys, house, 0.1, seed=0)
+    assert len(val) == 1 and len(train) == 3
+    assert {house[k] for k in train}.isdisjoint({house[k] for k in val})
+
+
+def load_plain(store: Path) -> list[dict[str, torch.Tensor]]:
+    keys, _ = list_shards([str(store)])
+    return list(ShardSamples([str(store)], keys, shuffle=False, augment=False))
+
+
+def test_shard_samples_yield_the_stored_map_its_gt_and_its_frontier_mask(tiny_model_store):
+    samples = load_plain(tiny_model_store)
+    root = open_store(tiny_model_store)
+    cache = HouseGTCache(root)
+    assert len(samples) == root["maps"].shape[0] == 8
+    masks_nonempty = 0
+    for i, s in enumerate(samples):
+        assert set(s) == {"map", "distance", "mask"}
+        assert s["map"].dtype == torch.uint8 and tuple(s["map"].shape) == (17, 240, 240)
+        assert s["distance"].dtype == torch.float16 and tuple(s["distance"].shape) == (6, 240, 240)
+        assert s["mask"].dtype == torch.bool and tuple(s["mask"].shape) == (240, 240)
+        m = unpack_maps(root["maps"][i])
+        assert np.array_equal(s["map"].numpy(), m.astype(np.uint8))
+        assert set(np.unique(s["map"].numpy())) <= {0, 1}
+        gt = cache.local_gt(int(root["house"][i]), root["window_rc"][i]).astype(np.float16)
+        assert np.array_equal(s["distance"].numpy(), gt)
+        assert np.isinf(gt).any() and np.isfinite(gt).any()
+        # channel 0 obstacle, channel 1 explored
+        assert np.array_equal(s["mask"].numpy(), near_frontier_mask(m[1], m[0], 1.0, 0.05))
+        masks_nonempty += bool(s["mask"].any())
+    assert masks_nonempty == len(samples)
+
+
+DIHEDRAL = [(k, flip) for k in range(4) for flip in (False, True)]
+
+
+def dihedral(a: np.ndarray, k: int, flip: bool) -> np.ndarray:
+    a = np.rot90(a, k, axes=(-2, -1))
+    return a[..., ::-1] if flip else a
+
+
+def test_augmentation_is_one_rotation_and_flip_for_all_arrays():
+    rng = np.random.default_rng(0)
+    sample = {"map": rng.integers(0, 2, (3, 6, 6), dtype=np.uint8),
+              "distance": rng.uniform(0, 9, (2, 6, 6)).astype(np.float16),
+              "mask": rng.random((6, 6)) < 0.5}
+    seen = set()
+    for seed in range(60):
+        draw = np.random.default_rng(seed)
+        k, flip = int(draw.integers(4)), bool(draw.integers(2))
+        out = ShardSamples._augment(sample, np.random.default_rng(seed))
+        for name, arr in sample.items():
+            assert out[name].dtype == arr.dtype and out[name].flags["C_CONTIGUOUS"]
+            assert np.array_equal(out[name], dihedral(arr, k, flip)), (name, k, flip)
+        seen.add((k, flip))
+    assert seen == set(DIHEDRAL)
+
+
+def test_augmented_samples_stay_consistent(tiny_model_store):
+    plain = load_plain(tiny_model_store)
+    keys, _ = list_shards([str(tiny_model_store)])
+    aug = list(ShardSamples([str(tiny_model_store)], keys, shuffle=False, augment=True, seed=5))
+    assert len(aug) == len(plain)
+    used = set()
+    for p, a in zip(plain, aug):
+        pm, am = p["map"].numpy(), a["map"].numpy()
+        found = [t for t in DIHEDRAL if np.array_equal(dihedral(pm, *t), am)]
+        assert found, "the augmented map is no rotation/flip of the stored one"
+        t = found[0]
+        used.add(t)
+        assert np.array_equal(dihedral(p["distance"].numpy(), *t), a["distance"].numpy())
+        assert np.array_equal(dihedral(p["mask"].numpy(), *t), a["mask"].numpy())
+        am_bool = am.astype(bool)
+        assert np.array_equal(a["mask"].numpy(), near_frontier_mask(am_bool[1], am_bool[0], 1.0, 0.05))
+    assert used - {(0, False)}, "no sample was actually transformed"
+
+
+def fake_shards(store: Path, n: int = 20, **kw) -> ShardSamples:
+    """Shard keys that are never read: only their order is under test."""
+    return ShardSamples([str(store)], [(0, i) for i in range(n)], **kw)
+
+
+def test_each_epoch_reshuffles_the_shards_deterministically(tiny_model_store, monkeypatch):
+    ds = fake_shards(tiny_model_store, seed=3)
+    orders = [ds.my_shards(e) for e in range(4)]
+    assert all(sorted(o) == [(0, i) for i in range(20)] for o in orders)
+    assert len({tuple(o) for o in orders}) == 4
+    again = fake_shards(tiny_model_store, seed=3)
+    assert [again.my_shards(e) for e in range(4)] == orders
+    assert fake_shards(tiny_model_store, seed=4).my_shards(0) != orders[0]
+    # each iteration is the next epoch
+    read: list = []
+    monkeypatch.setattr(ds, "read_shard", lambda key: read.append(key) or [])
+    for e in range(3):
+        read.clear()
+        assert list(ds) == []
+        assert read == orders[e]
+    fixed = fake_shards(tiny_model_store, shuffle=False)
+    assert fixed.my_shards(0) == fixed.my_shards(5) == [(0, i) for i in range(20)]
+
+
+def test_loader_workers_and_ranks_see_disjoint_shards(tiny_model_store, monkeypatch):
+    ds = fake_shards(tiny_model_store, n=21, seed=1)
+    for epoch in range(3):
+        parts = []
+        for wid in range(2):
+            monkeypatch.setattr(dataset_mod, "get_worker_info", lambda w=wid: SimpleNamespace(id=w, num_workers=2))
+            parts.append(ds.my_shards(epoch))
+        assert set(parts[0]).isdisjoint(parts[1])
+        assert sorted(parts[0] + parts[1]) == [(0, i) for i in range(21)]
+    monkeypatch.setattr(dataset_mod, "get_worker_info", lambda: None)
+    ranks = []
+    for rank in range(2):
+        monkeypatch.setattr(ds, "_rank", lambda r=rank: (r, 2))
+        ranks.append(ds.my_shards(0))
+    # equal shard counts per rank (else DDP hangs): 21 shards -> 10 each, one left out
+    assert len(ranks[0]) == len(ranks[1]) == 10 and set(ranks[0]).isdisjoint(ranks[1])
+
+
+def test_two_real_loader_workers_yield_every_sample_once(tiny_model_store):
+    plain = load_plain(tiny_model_store)
+    keys, _ = list_shards([str(tiny_model_store)])
+    ds = ShardSamples([str(tiny_model_store)], keys, shuffle=True, seed=2, shards_in_buffer=1)
+    loader = DataLoader(ds, batch_size=None, num_workers=2)
+    got = [s["map"].numpy().tobytes() + s["distance"].numpy().tobytes() for s in loader]
+    want = [s["map"].numpy().tobytes() + s["distance"].numpy().tobytes() for s in plain]
+    assert sorted(got) == sorted(want)
+
+
+def test_prepare_data_refuses_a_store_without_a_complete_shard(tmp_path, tiny_model_store):
+    empty = tmp_path / "empty.zarr"
+    create_store(empty, StoreLayout(num_shards=2, samples_per_shard=1), {})
+    dm = DistanceDataModule(stores=[str(tiny_model_store), str(empty)], num_workers=0)
+    with pytest.raises(ValueError, match=rf"store {empty} has no complete shard"):
+        dm.prepare_data()
+    DistanceDataModule(stores=[str(tiny_model_store)], num_workers=0).prepare_data()
+
+
+def test_data_module_setup_splits_by_house(tiny_model_store):
+    dm = DistanceDataModule(stores=[str(tiny_model_store)], num_workers=0, batch_size=3, val_fraction=0.5, seed=0,
+                            pin_memory=False)
+    dm.setup("fit")
+    _, house = list_shards([str(tiny_model_store)])
+    tr, va = dm.train_set, dm.val_set
+    assert len(tr.shards) == len(va.shards) == 2
+    assert {house[k] for k in tr.shards}.isdisjoint({house[k] for k in va.shards})
+    assert tr.augment and tr.shuffle and not va.augment and not va.shuffle
+    batch = next(iter(dm.train_dataloader()))
+    assert tuple(batch["map"].shape) == (3, 17, 240, 240) and tuple(batch["mask"].shape) == (3, 240, 240)
+    assert len(list(dm.val_dataloader())) == 2  # 4 samples in batches of 3
+
+
+@pytest.mark.parametrize("kwargs", [{"stores": []}, {"batch_size": 0}, {"num_workers": -1}, {"val_fraction": 1.0}])
+def test_bad_data_settings_raise(kwargs):
+    with pytest.raises(ValueError):
+        DistanceDataModule(**kwargs)

@@ -1,0 +1,225 @@
+"""Training end to end through the LightningCLI (`model.train.main`), on a tiny store with a
+width-4 network and two batches: what a run leaves behind (resolved config, checkpoint,
+CSV metrics, export), the regression variant, resuming, failure messages, and 2-process DDP."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import shutil
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+
+import model.module as module_mod
+from datagen.bins import DEFAULT_PARTITION_M
+from model.datamodule import DistanceDataModule
+from model.dataset import ShardSamples, list_shards
+from model.export import load_export
+from model.module import DistanceModel
+from model.train import main
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def fit_args(store: Path, root: Path, *extra: str, config: Path | None = None) -> list[str]:
+    """`fit` on the tiny store: width 4, 2 train batches of 1 sample, 1 validation batch, CSV logs in root."""
+    return [
+        "fit", *(["--config", str(config)] if config else []),
+        "--model.width=4", f"--data.stores=[{store}]", "--data.num_workers=0", "--data.batch_size=1",
+        "--data.pin_memory=false", "--trainer.limit_train_batches=2", "--trainer.limit_val_batches=1",
+        f"--trainer.default_root_dir={root}", "--trainer.enable_progress_bar=false",
+        "--trainer.enable_model_summary=false", "--trainer.log_every_n_steps=1",
+        *([] if config else ["--trainer.logger=lightning.pytorch.loggers.CSVLogger", f"--trainer.logger.save_dir={root}"]),
+        *extra,
+    ]
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def last_value(rows: list[dict[str, str]], key: str) -> float:
+    vals = [float(r[key]) for r in rows if r.get(key) not in (None, "")]
+    assert vals, f"no {key} in the metrics"
+    return vals[-1]
+
+
+def test_fit_with_the_default_yaml_leaves_config_checkpoint_metrics_and_export(tiny_model_store, tmp_path):
+    """The shipped default.yaml (bf16-mixed, TensorBoard + CSV, ModelCheckpoint on val_loss),
+    with only its paths pointed into tmp and the network shrunk."""
+    cfg = yaml.safe_load((REPO / "model/configs/default.yaml").read_text())
+    cfg["trainer"]["default_root_dir"] = str(tmp_path)
+    for lg in cfg["trainer"]["logger"]:
+        lg["init_args"]["save_dir"] = str(tmp_path)
+    cfg["export_dir"] = str(tmp_path / "export")
+    cfg["trainer"]["max_epochs"] = 1
+    if "val_check_interval" in cfg["trainer"]:  # sized for the full dataset: validate after our 2 batches
+        cfg["trainer"]["val_check_interval"] = 2
+    config = tmp_path / "run.yaml"
+    config.write_text(yaml.safe_dump(cfg))
+    cli = main(args=fit_args(tiny_model_store, tmp_path, config=config))
+    trainer = cli.trainer
+    assert trainer.global_step == 2
+    # the resolved config in the run's log folder
+    log_dir = Path(trainer.log_dir)
+    assert log_dir.is_relative_to(tmp_path)
+    resolved = yaml.safe_load((log_dir / "config.yaml").read_text())
+    assert resolved["model"]["width"] == 4 and resolved["data"]["stores"] == [str(tiny_model_store)]
+    assert resolved["trainer"]["precision"] == "bf16-mixed"
+    # a checkpoint (best on val_loss, and last)
+    ckpts = sorted(tmp_path.rglob("*.ckpt"))
+    assert {p.name for p in ckpts} >= {"last.ckpt"} and len(ckpts) == 2
+    ck = torch.load(trainer.checkpoint_callback.best_model_path, map_location="cpu", weights_only=False)
+    assert ck["global_step"] == 2 and "optimizer_states" in ck
+    # CSV metrics with the table-I metrics of validation
+    (csv_path,) = tmp_path.glob("csv/version_*/metrics.csv")
+    rows = read_csv(csv_path)
+    assert math.isfinite(last_value(rows, "val_loss"))
+    assert 0.0 <= last_value(rows, "val_mean_precision") <= 1.0
+    assert 0.0 <= last_value(rows, "val_mean_recall") <= 1.0
+    assert math.isfinite(last_value(rows, "train_loss_step"))
+    assert list(tmp_path.glob("tb/version_*/events.out.tfevents.*"))
+    # the export reads back as the trained network
+    net, ecfg = load_export(tmp_path / "export")
+    assert ecfg.partition_m == DEFAULT_PARTITION_M and ecfg.network.width == 4 and ecfg.network.num_bins == 5
+    assert ecfg.provenance["global_step"] == 2 and "val_loss" in ecfg.provenance["metrics"]
+    trained = cli.model.net.state_dict()
+    assert all(torch.equal(v, trained[k]) for k, v in net.state_dict().items())
+    x = torch.rand(1, 17, 240, 240)
+    cli.model.eval()
+    with torch.no_grad():
+        assert torch.allclose(net(x), cli.model.net(x), atol=1e-5)
+
+
+def test_regression_variant_trains_and_exports_without_partition(tiny_model_store, tmp_path):
+    cli = main(args=fit_args(tiny_model_store, tmp_path, "--model.regression=true", "--trainer.max_epochs=1",
+                             "--model.max_distance_m=10.0", "--data.frontier_radius_m=0.75",
+                             f"--export_dir={tmp_path / 'export'}"))
+    assert cli.trainer.global_step == 2
+    # data.frontier_radius_m is linked into the model (and so into the export)
+    assert cli.model.hparams.frontier_radius_m == 0.75 == cli.datamodule.train_set.frontier_radius_m
+    raw = json.loads((tmp_path / "export" / "config.json").read_text())
+    assert raw["partition_m"] is None and raw["max_distance_m"] == 10.0
+    net, ecfg = load_export(tmp_path / "export")
+    assert ecfg.partition_m is None and ecfg.network.num_bins == 0 and ecfg.frontier_radius_m == 0.75
+    with torch.no_grad():
+        assert net(torch.rand(1, 17, 64, 64)).shape == (1, 6, 64, 64)
+    rows = read_csv(next(tmp_path.glob("lightning_logs/version_*/metrics.csv")))
+    assert math.isfinite(last_value(rows, "val_loss")) and last_value(rows, "val_mae_m") >= 0
+    assert 0.0 <= last_value(rows, "val_mean_precision") <= 1.0
+
+
+def adam_steps(optimizer_state: dict) -> set[int]:
+    return {int(s["step"]) for s in optimizer_state["state"].values()}
+
+
+def test_resume_continues_the_global_step_and_restores_the_optimizer(tiny_model_store, tmp_path, monkeypatch):
+    ckdir = tmp_path / "ckpt"
+    callbacks = tmp_path / "callbacks.yaml"
+    callbacks.write_text(yaml.safe_dump({"trainer": {"callbacks": [{
+        "class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
+        "init_args": {"dirpath": str(ckdir), "save_last": True},
+    }]}}))
+    base = fit_args(tiny_model_store, tmp_path, "--trainer.num_sanity_val_steps=0")
+    base.insert(1, "--config")
+    base.insert(2, str(callbacks))
+    first = main(args=[*base, "--trainer.max_epochs=1"])
+    assert first.trainer.global_step == 2
+    last = ckdir / "last.ckpt"
+    ck = torch.load(last, map_location="cpu", weights_only=False)
+    assert ck["global_step"] == 2 and ck["epoch"] == 0
+    assert adam_steps(ck["optimizer_states"][0]) == {2}
+
+    seen: dict = {}
+
+    def on_train_start(self):
+        opt = self.trainer.optimizers[0]
+        seen.update(step=self.global_step, epoch=self.current_epoch, adam=adam_steps(opt.state_dict()),
+                    same_weights=all(torch.equal(v, ck["state_dict"][k]) for k, v in self.state_dict().items()))
+
+    monkeypatch.setattr(DistanceModel, "on_train_start", on_train_start, raising=False)
+    second = main(args=[*base, "--trainer.max_epochs=2", f"--ckpt_path={last}"])
+    assert seen == {"step": 2, "epoch": 1, "adam": {2}, "same_weights": True}
+    assert second.trainer.global_step == 4 and second.trainer.current_epoch == 2
+    assert adam_steps(second.trainer.optimizers[0].state_dict()) == {4}  # 2 restored + 2 new
+    assert torch.load(last, map_location="cpu", weights_only=False)["global_step"] == 4
+
+
+def test_nan_loss_raises_naming_the_step_and_batch(tiny_model_store, tmp_path, monkeypatch):
+    real = module_mod.weighted_ce_loss
+    calls = []
+
+    def poisoned(*args, **kw):
+        loss = real(*args, **kw)
+        if torch.is_grad_enabled():
+            calls.append(1)
+            if len(calls) == 2:  # the second training batch
+                return loss * float("nan")
+        return loss
+
+    monkeypatch.setattr(module_mod, "weighted_ce_loss", poisoned)
+    with pytest.raises(FloatingPointError, match=r"non-finite train loss \(nan\) at global step 1, batch 1"):
+        main(args=fit_args(tiny_model_store, tmp_path, "--trainer.max_epochs=1", f"--export_dir={tmp_path / 'export'}"))
+    assert not (tmp_path / "export").exists()
+
+
+def corrupt_copy(store: Path, tmp_path: Path, shard: int) -> Path:
+    bad = tmp_path / "corrupt.zarr"
+    shutil.copytree(store, bad)
+    f = bad / "maps" / "c" / str(shard) / "0"
+    assert f.is_file()
+    f.write_bytes(b"not a zarr shard " * 50)
+    return bad
+
+
+def test_corrupt_shard_raises_naming_the_store_and_shard(tiny_model_store, tmp_path):
+    bad = corrupt_copy(tiny_model_store, tmp_path, shard=2)
+    keys, _ = list_shards([str(bad)])
+    ds = ShardSamples([str(bad)], keys, shuffle=False)
+    assert len(ds.read_shard((0, 1))) == 2  # its neighbours still read
+    with pytest.raises(RuntimeError, match=rf"store {bad}: shard 2 \(samples 4..5\) cannot be read"):
+        ds.read_shard((0, 2))
+    # the same error reaches the training loop through the data module's loader
+    dm = DistanceDataModule(stores=[str(bad)], num_workers=0, batch_size=8, val_fraction=0.0, augment=False,
+                            pin_memory=False)
+    dm.setup("fit")
+    with pytest.raises(RuntimeError, match=rf"store {bad}: shard 2"):
+        list(dm.train_dataloader())
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_ddp_on_two_cpu_processes_trains_and_exports(tiny_model_store, tmp_path):
+    """`--trainer.strategy=ddp` with 2 CPU (gloo) processes: the launcher re-runs the command
+    for rank 1, each rank reads its own shard, validation metrics are gathered, rank 0 exports."""
+    args = fit_args(
+        tiny_model_store, tmp_path, "--trainer.accelerator=cpu", "--trainer.devices=2", "--trainer.strategy=ddp",
+        "--trainer.max_epochs=1", "--data.batch_size=1", "--data.val_fraction=0.5",
+        f"--export_dir={tmp_path / 'export'}",
+    )
+    env = {**os.environ, "MASTER_ADDR": "127.0.0.1", "MASTER_PORT": str(free_port()), "OMP_NUM_THREADS": "1"}
+    out = subprocess.run([sys.executable, "-m", "model.train", *args], cwd=REPO, env=env, capture_output=True,
+                         text=True, timeout=150, check=False)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    _, ecfg = load_export(tmp_path / "export")
+    assert ecfg.network.width == 4
+    prov = ecfg.provenance
+    # 2 train houses, one per rank, 2 samples each in batches of 1: 2 steps per rank
+    assert prov["global_step"] == 2
+    assert math.isfinite(prov["metrics"]["val_loss"]) and 0 <= prov["metrics"]["val_mean_precision"] <= 1
+    rows = read_csv(next(tmp_path.glob("lightning_logs/version_*/metrics.csv")))
+    assert math.isfinite(last_value(rows, "val_loss"))
+    assert (Path(next(tmp_path.glob("lightning_logs/version_*"))) / "config.yaml").is_file()
