@@ -144,6 +144,10 @@ class ShardResult:
     steps: int = 0
 
 
+# The version of the sampling procedure (policies, planner, mapper): a store made by another
+# version is never resumed, since its shards would mix two procedures.
+DATAGEN_VERSION = "2"
+
 # Data generation replans the FMM field at most every 8 steps unless the map changes
 # within reach (see PlannerConfig.replan_every_steps): exploration only needs coverage,
 # and the field is the largest cost of a step.
@@ -234,10 +238,19 @@ def prepare_store(out: Path, cfg: DataGenConfig) -> list[int]:
     cfg_dict = dataclasses.asdict(cfg)
     if out.exists():
         root = open_store(out, mode="r+")
+        made_by = root.attrs.get("datagen_version")
+        if made_by != DATAGEN_VERSION:
+            raise ValueError(
+                f"{out} was made by data generation version {made_by!r}, this is {DATAGEN_VERSION!r}: "
+                "its shards would mix two procedures; use a new --out"
+            )
         check_config_matches(root, cfg_dict)
     else:
         layout = StoreLayout(cfg.num_shards, cfg.samples_per_shard, MapperConfig().local_size_cells, MapperConfig().cell_size_m)
-        attrs = {"generator": "distnav.datagen.generate", "generator_version": GENERATOR_VERSION, "config": cfg_dict, "seed": cfg.seed}
+        attrs = {
+            "generator": "distnav.datagen.generate", "generator_version": GENERATOR_VERSION,
+            "datagen_version": DATAGEN_VERSION, "config": cfg_dict, "seed": cfg.seed,
+        }
         if cfg.scenes_dir:  # house key i of the store is this floor
             attrs["scan_floors"] = [list(f) for f in scan_floors(cfg.scenes_dir)]
         root = create_store(out, layout, attrs)

@@ -168,6 +168,17 @@ def test_resume_with_another_config_is_refused_and_loses_nothing(tiny_store, tmp
         np.testing.assert_array_equal(before[k], after[k])
 
 
+def test_a_store_of_another_datagen_version_is_not_resumed(tiny_store, tmp_path):
+    import shutil
+
+    copy = tmp_path / "old.zarr"
+    shutil.copytree(tiny_store, copy)
+    root = zarr.open_group(str(copy), mode="r+")
+    root.attrs["datagen_version"] = "0"
+    with pytest.raises(ValueError, match="data generation version '0'"):
+        run(copy, TINY, progress=False)
+
+
 def test_bad_stores_get_clear_errors(tmp_path, tiny_store):
     with pytest.raises(FileNotFoundError, match="no Zarr store"):
         open_store(tmp_path / "missing.zarr")

@@ -343,3 +343,213 @@ def test_field_is_reused_until_the_map_changes_within_reach(monkeypatch):
     for _ in range(3):
         every.plan(obstacle, explored, goal, (60.5, 30.5), 0.0)
     assert len(calls) == 3
+
+
+# --------------------------------------------------------------------------- planner speed-ups
+# The coarse (10 cm) field, the exact band around a nearby goal, the cheap bookkeeping:
+# they must keep the planner's decisions (reachability, STOP, the field near the goal).
+
+
+def random_rooms(seed, shape=(200, 240)):
+    """A map of random wall segments (1-3 cells thick), some with doors."""
+    rng = np.random.default_rng(seed)
+    world = np.zeros(shape, bool)
+    for _ in range(10):
+        r, c = int(rng.integers(0, shape[0])), int(rng.integers(0, shape[1]))
+        t = int(rng.integers(1, 4))
+        if rng.random() < 0.5:
+            world[r : r + t, max(c - 60, 0) : c + 60] = True
+        else:
+            world[max(r - 60, 0) : r + 60, c : c + t] = True
+    return world
+
+
+def free_cell(world, rng, clear=8):
+    grown = cv2.dilate(world.astype(np.uint8), disk_kernel(clear)).astype(bool)
+    cells = np.argwhere(~grown)
+    return tuple(int(v) for v in cells[rng.integers(len(cells))])
+
+
+def test_coarse_config_validation():
+    with pytest.raises(ValueError):
+        PlannerConfig(coarse_above_cells=-1)
+    # the default keeps the small maps of these tests on the fine grid
+    assert PlannerConfig().coarse_above_cells >= 120 * 120
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_coarse_field_keeps_reachability_stop_and_distance(seed):
+    """The coarse field (forced on every crop) against the fine one: the same reachable
+    flag, the same STOP decisions with the exact distance near the goal, and a distance
+    within a few percent farther away."""
+    world = random_rooms(seed)
+    rng = np.random.default_rng(100 + seed)
+    explored = np.ones_like(world)
+    fine = FMMPlanner(PlannerConfig(coarse_above_cells=0), shape=world.shape)
+    coarse = FMMPlanner(PlannerConfig(coarse_above_cells=1), shape=world.shape)
+    used = 0
+    for _ in range(12):
+        agent, g = free_cell(world, rng), free_cell(world, rng, clear=1)
+        goal = np.zeros_like(world)
+        goal[g] = True
+        for p in (fine, coarse):
+            p.reset(world.shape)
+        rc = (agent[0] + 0.5, agent[1] + 0.5)
+        a = fine.plan(world, explored, goal, rc, 0.0)
+        b = coarse.plan(world, explored, goal, rc, 0.0)
+        used += bool(coarse._cached["coarse"])
+        assert a.reachable == b.reachable
+        assert (a.action == STOP) == (b.action == STOP)
+        if not a.reachable:
+            assert b.distance_m == math.inf
+            continue
+        if a.distance_m <= fine.config.stop_radius_m + 1.0:
+            assert b.distance_m == pytest.approx(a.distance_m, abs=1e-5)  # the fine field there
+        else:
+            assert b.distance_m == pytest.approx(a.distance_m, rel=0.1, abs=0.15)
+    assert used >= 3  # the test exercises the coarse field
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_coarse_distance_from_agent_reaches_the_same_cells(seed):
+    world = random_rooms(seed)
+    rng = np.random.default_rng(200 + seed)
+    explored = np.ones_like(world)
+    for _ in range(4):
+        agent = free_cell(world, rng)
+        rc = (agent[0] + 0.5, agent[1] + 0.5)
+        a = FMMPlanner(PlannerConfig(coarse_above_cells=0), shape=world.shape).distance_from_agent(world, explored, rc)
+        b = FMMPlanner(PlannerConfig(coarse_above_cells=1), shape=world.shape).distance_from_agent(world, explored, rc)
+        np.testing.assert_array_equal(np.isfinite(a), np.isfinite(b))
+        fin = np.isfinite(a)
+        near = fin & (a <= PlannerConfig().stop_radius_m + 1.0)
+        np.testing.assert_allclose(b[near], a[near], atol=1e-5)  # exact near the agent
+        # within a few percent everywhere (measured: under 6 %)
+        assert (np.abs(b[fin] - a[fin]) <= 0.08 * np.maximum(a[fin], 1.0)).all()
+
+
+def test_coarse_field_drives_through_gap_and_stops():
+    """The gap scenario at twice the scale, on the coarse field."""
+    world = np.zeros((120, 200), bool)
+    world[:, 96:100] = True
+    world[80:112, 96:100] = False
+    goal = disk_mask(world.shape, (20.5, 176.5), 2)
+    planner = FMMPlanner(PlannerConfig(coarse_above_cells=1), shape=world.shape)
+    sim = PointSim(world, (20.5, 20.5), 0.0)
+    results, steps = drive(planner, sim, world, np.ones_like(world), goal, budget=200)
+    assert results[-1].action == STOP and sim.collisions == 0
+    assert math.dist(sim.rc, (20.5, 176.5)) < 0.5 / 0.05 + 3
+    assert results[-1].distance_m <= planner.config.stop_radius_m
+    assert not any(r.failed for r in results)
+
+
+def test_goal_picked_on_distance_from_agent_is_planned_exactly(monkeypatch):
+    """A goal picked on distance_from_agent (FrontierExp) is planned on a small crop
+    around it (the distance bounds the field needed): the same distance and short-term
+    goal as on the whole crop, for a smaller FMM."""
+    import navigator.planner as planner_module
+
+    sizes = []
+    real = planner_module.fmm_distance
+    monkeypatch.setattr(planner_module, "fmm_distance", lambda s, *a, **k: sizes.append(s.size) or real(s, *a, **k))
+    world = random_rooms(3, shape=(240, 240))
+    explored = np.ones_like(world)
+    rng = np.random.default_rng(7)
+    checked = 0
+    for _ in range(10):
+        agent = free_cell(world, rng)
+        rc = (agent[0] + 0.5, agent[1] + 0.5)
+        hinted = FMMPlanner(PlannerConfig(coarse_above_cells=0), shape=world.shape)
+        reach = hinted.distance_from_agent(world, explored, rc)
+        cand = np.argwhere(np.isfinite(reach) & (reach > 0.8) & (reach < 2.0))
+        if not len(cand):
+            continue
+        goal = np.zeros_like(world)
+        goal[tuple(cand[rng.integers(len(cand))])] = True
+        sizes.clear()
+        a = hinted.plan(world, explored, goal, rc, 45.0)
+        assert len(sizes) == 1 and sizes[0] < world.size / 3  # one FMM, on the band
+        b = FMMPlanner(PlannerConfig(coarse_above_cells=0), shape=world.shape).plan(world, explored, goal, rc, 45.0)
+        assert a.distance_m == pytest.approx(b.distance_m, abs=1e-5)
+        assert a.short_term_goal_rc == b.short_term_goal_rc and a.action == b.action
+        checked += 1
+    assert checked >= 5
+
+
+def test_unreachable_goal_costs_no_fmm(monkeypatch):
+    import navigator.planner as planner_module
+
+    calls = []
+    real = planner_module.fmm_distance
+    monkeypatch.setattr(planner_module, "fmm_distance", lambda *a, **k: calls.append(1) or real(*a, **k))
+    world = np.zeros((200, 200), bool)
+    world[100:150, 100] = world[100:150, 149] = world[100, 100:150] = world[149, 100:150] = True
+    goal = disk_mask(world.shape, (125.5, 125.5), 2)
+    for coarse in (0, 1):
+        planner = FMMPlanner(PlannerConfig(coarse_above_cells=coarse), shape=world.shape)
+        res = planner.plan(world, np.ones_like(world), goal, (20.5, 20.5), 0.0)
+        assert not res.reachable and res.action == TURN_LEFT and res.distance_m == math.inf
+    assert calls == []
+
+
+def test_replans_when_an_obstacle_appears_where_the_agent_now_is(monkeypatch):
+    """The reuse window also follows the agent: after it walked away from where the field
+    was computed, an obstacle seen next to it replans at once."""
+    import navigator.planner as planner_module
+
+    calls = []
+    real = planner_module.fmm_distance
+    monkeypatch.setattr(planner_module, "fmm_distance", lambda *a, **k: calls.append(1) or real(*a, **k))
+    shape = (120, 120)
+    obstacle = np.zeros(shape, bool)
+    goal = disk_mask(shape, (60.5, 110.5), 2)
+    planner = FMMPlanner(PlannerConfig(replan_every_steps=8), shape=shape)
+    for col in (20.5, 25.5, 30.5, 35.5, 40.5):  # walking towards the goal
+        planner.plan(obstacle, np.ones(shape, bool), goal, (60.5, col), 0.0)
+    assert len(calls) == 1
+    seen = obstacle.copy()
+    seen[66, 46] = True  # beside the agent now, far from where the field was computed
+    planner.plan(seen, np.ones(shape, bool), goal, (60.5, 40.5), 0.0)
+    assert len(calls) == 2
+
+
+def reference_short_term_goal(planner, field, dom, a):
+    """The original (clipped) short-term goal rule."""
+    h, w = field.shape
+    cand = planner._offs + np.array(a)
+    pts = planner._rays + np.array(a)
+    inside = (cand[:, 0] >= 0) & (cand[:, 0] < h) & (cand[:, 1] >= 0) & (cand[:, 1] < w)
+    pin = (pts[..., 0] >= 0) & (pts[..., 0] < h) & (pts[..., 1] >= 0) & (pts[..., 1] < w)
+    seen = np.where(pin, dom[np.clip(pts[..., 0], 0, h - 1), np.clip(pts[..., 1], 0, w - 1)], False).all(1)
+    vals = np.where(inside, field[np.clip(cand[:, 0], 0, h - 1), np.clip(cand[:, 1], 0, w - 1)], np.inf)
+    downhill = vals < field[a]
+    for ok in (downhill & seen, downhill):
+        if ok.any():
+            i = int(np.argmin(np.where(ok, vals, np.inf)))
+            return int(cand[i, 0]), int(cand[i, 1])
+    return None
+
+
+def test_short_term_goal_matches_the_reference():
+    planner = FMMPlanner(shape=(30, 40))
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        field = rng.random((30, 40)).astype(np.float32)
+        dom = rng.random((30, 40)) < 0.8
+        field[~dom & (rng.random((30, 40)) < 0.5)] = np.inf
+        a = (int(rng.integers(0, 30)), int(rng.integers(0, 40)))
+        assert planner._short_term_goal(field, dom, a) == reference_short_term_goal(planner, field, dom, a)
+
+
+def test_crop_tracks_trail_and_collision_marks():
+    planner = FMMPlanner(shape=(100, 100))
+    rng = np.random.default_rng(1)
+    rc = np.array([50.5, 50.5])
+    for _ in range(60):
+        rc = np.clip(rc + rng.integers(-6, 7, size=2), 0, 99.9)
+        planner._visit(planner._cell(rc))
+        if rng.random() < 0.3:
+            planner.record_collision(tuple(rc), float(rng.uniform(0, 360)))
+    marks = planner.collision_map | planner._trail.astype(bool)
+    rows, cols = np.nonzero(marks)
+    assert planner._marks_box == (rows.min(), rows.max(), cols.min(), cols.max())
