@@ -560,3 +560,17 @@ def test_data_module_setup_splits_by_house(tiny_model_store):
 def test_bad_data_settings_raise(kwargs):
     with pytest.raises(ValueError):
         DistanceDataModule(**kwargs)
+
+
+def test_the_shipped_default_export_loads_and_predicts():
+    """data/exports/default is committed (the navigator runs without training first)."""
+    from pathlib import Path
+
+    from model.export import load_export
+
+    folder = Path(__file__).parents[1] / "data" / "exports" / "default"
+    net, cfg = load_export(folder)
+    assert cfg.partition_m == (1.0, 2.0, 4.0, 8.0, float("inf"))
+    assert "command" in cfg.provenance and cfg.provenance["metrics"]["val_mean_precision"] > 0.3
+    out = net(torch.zeros(1, 17, 240, 240))
+    assert out.shape == (1, 30, 240, 240) and torch.isfinite(out).all()
