@@ -69,8 +69,9 @@ class ShardSamples(IterableDataset):
         self.epoch = 0  # advanced by each __iter__ (workers must be persistent)
         self._roots: dict[int, object] = {}
         self._gt: dict[int, HouseGTCache] = {}
-        self.samples_per_shard = [layout_of(open_store(p)).samples_per_shard for p in self.stores]
-        self.cell_size_m = [layout_of(open_store(p)).cell_size_m for p in self.stores]
+        layouts = [layout_of(open_store(p)) for p in self.stores]  # one open per store
+        self.samples_per_shard = [lay.samples_per_shard for lay in layouts]
+        self.cell_size_m = [lay.cell_size_m for lay in layouts]
 
     def _rank(self) -> tuple[int, int]:
         if torch.distributed.is_available() and torch.distributed.is_initialized():
