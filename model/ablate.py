@@ -2,6 +2,7 @@
 continuous regression, trained on the same data with the same budget, one table.
 
     python -m model.ablate --config model/configs/default.yaml --out data/ablate [--max-epochs 1]
+        [--variants bins_1_2_inf regression]
         [-- extra LightningCLI overrides, e.g. --trainer.limit_train_batches=50]
 
 Each variant is a `python -m model.train fit` run with its own export
@@ -36,11 +37,18 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--config", default="model/configs/default.yaml")
     ap.add_argument("--out", type=Path, default=Path("data/ablate"))
     ap.add_argument("--max-epochs", type=int, default=None)
+    ap.add_argument("--variants", nargs="+", default=None, help="a subset of the variant names (default: all six)")
     ap.add_argument("extra", nargs=argparse.REMAINDER, help="overrides passed to every run (after --)")
     args = ap.parse_args(argv)
     extra = [a for a in args.extra if a != "--"]
+    known = dict(variants())
+    chosen = args.variants or list(known)
+    unknown = [v for v in chosen if v not in known]
+    if unknown:
+        ap.error(f"unknown variant(s) {unknown}; known: {list(known)}")
     rows = []
-    for name, overrides in variants():
+    for name in chosen:
+        overrides = known[name]
         run_dir = args.out / name
         export = run_dir / "export"
         cmd = [

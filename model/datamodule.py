@@ -63,6 +63,13 @@ class DistanceDataModule(L.LightningDataModule):
         )
 
     def train_dataloader(self) -> DataLoader:
+        # The shard order of epoch e is seeded by (seed, e): a resumed run continues with the
+        # order of the epoch it resumes in, not epoch 0's (the loader is made after the
+        # checkpoint is restored; persistent workers then advance the counter themselves).
+        # (trainer.current_epoch is only brought up to date after the loaders are made; the
+        # restored count of processed epochs already is.)
+        trainer = getattr(self, "trainer", None)
+        self.train_set.epoch = int(trainer.fit_loop.epoch_progress.current.processed) if trainer is not None else 0
         return self._loader(self.train_set)
 
     def val_dataloader(self) -> DataLoader:

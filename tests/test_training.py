@@ -144,11 +144,12 @@ def test_resume_continues_the_global_step_and_restores_the_optimizer(tiny_model_
     def on_train_start(self):
         opt = self.trainer.optimizers[0]
         seen.update(step=self.global_step, epoch=self.current_epoch, adam=adam_steps(opt.state_dict()),
+                    data_epoch=self.trainer.datamodule.train_set.epoch,
                     same_weights=all(torch.equal(v, ck["state_dict"][k]) for k, v in self.state_dict().items()))
 
     monkeypatch.setattr(DistanceModel, "on_train_start", on_train_start, raising=False)
     second = main(args=[*base, "--trainer.max_epochs=2", f"--ckpt_path={last}"])
-    assert seen == {"step": 2, "epoch": 1, "adam": {2}, "same_weights": True}
+    assert seen == {"step": 2, "epoch": 1, "adam": {2}, "data_epoch": 1, "same_weights": True}
     assert second.trainer.global_step == 4 and second.trainer.current_epoch == 2
     assert adam_steps(second.trainer.optimizers[0].state_dict()) == {4}  # 2 restored + 2 new
     assert torch.load(last, map_location="cpu", weights_only=False)["global_step"] == 4
@@ -223,3 +224,26 @@ def test_ddp_on_two_cpu_processes_trains_and_exports(tiny_model_store, tmp_path)
     rows = read_csv(next(tmp_path.glob("lightning_logs/version_*/metrics.csv")))
     assert math.isfinite(last_value(rows, "val_loss"))
     assert (Path(next(tmp_path.glob("lightning_logs/version_*"))) / "config.yaml").is_file()
+
+
+def test_ablate_trains_each_variant_and_tabulates_its_export_metrics(tiny_model_store, tmp_path):
+    from model.ablate import main as ablate_main, variants
+
+    names = [n for n, _ in variants()]
+    assert names == ["bins_1_2_4_8_inf", "bins_1_2_4_inf", "bins_1_2_inf", "bins_1_inf", "bins_2_4_8_12_inf", "regression"]
+    out = tmp_path / "ablate"
+    extra = fit_args(tiny_model_store, tmp_path)[1:]  # the tiny-run overrides, without "fit"
+    extra = [a for a in extra if not a.startswith(("--trainer.logger", "--trainer.default_root_dir"))]
+    extra.append("--trainer.val_check_interval=1.0")  # the default yaml validates every 250 batches
+    ablate_main(["--out", str(out), "--max-epochs", "1", "--variants", "bins_1_inf", "regression", "--", *extra])
+    rows = json.loads((out / "table.json").read_text())
+    assert [r["variant"] for r in rows] == ["bins_1_inf", "regression"]
+    for r in rows:
+        _, cfg = load_export(r["export"])
+        assert cfg.provenance["metrics"]["val_loss"] == pytest.approx(r["val_loss"])
+    assert load_export(rows[0]["export"])[1].partition_m == (1.0, math.inf)
+    assert load_export(rows[1]["export"])[1].partition_m is None and rows[1]["mae_m"] is not None
+    table = (out / "table.md").read_text().splitlines()
+    assert len(table) == 4 and table[2].startswith("| bins_1_inf | [1.0, inf] |") and "| regression | regression |" in table[3]
+    with pytest.raises(SystemExit):
+        ablate_main(["--out", str(out), "--variants", "bins_3_inf"])
