@@ -146,7 +146,7 @@ class ShardResult:
 
 # The version of the sampling procedure (policies, planner, mapper): a store made by another
 # version is never resumed, since its shards would mix two procedures.
-DATAGEN_VERSION = "2"
+DATAGEN_VERSION = "3"
 
 # Data generation replans the FMM field at most every 8 steps unless the map changes
 # within reach (see PlannerConfig.replan_every_steps): exploration only needs coverage,

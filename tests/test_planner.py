@@ -284,6 +284,52 @@ def test_invisible_wall_is_learned_by_collisions():
     assert sim.rc[1] > 42  # it is past the wall
 
 
+def test_collision_marks_win_over_the_trail():
+    """A mark on the agent's trail blocks its cells; the square around the agent stays free."""
+    planner = FMMPlanner(shape=(40, 60))
+    for col in range(5, 51, 5):  # walked along row 20
+        planner.marks.visit((20, col))
+    empty = np.zeros((40, 60), bool)
+    planner.record_collision((20.5, 30.5), 0.0)  # marks (20, 34) and (20, 35), on the trail
+    dom, _ = planner.marks.domain(empty, empty, (0, 40, 0, 60), (20, 30), planner.config.obstacle_dilation_cells)
+    assert not dom[20, 34] and not dom[20, 35]
+    assert dom[20, 40:51].all()  # the trail beyond the marks' dilation stays free
+    assert dom[18:23, 28:33].all()  # the agent's square
+
+
+@pytest.mark.parametrize("coarse_above_cells", [PlannerConfig().coarse_above_cells, 1])
+def test_bump_on_own_trail_is_not_repeated(coarse_above_cells):
+    """Regression: the trail (always free) used to override the collision marks, so where
+    the trail crossed an obstacle the map does not show, the agent kept bumping at the same
+    spot, past the no-progress counter (290 collisions in 300 steps here, 97 in one data
+    generation episode). Here the agent walks along row 20 to the right, a thin
+    wall the map never shows then closes its way back (the same happens where the trail
+    passes beside a thin obstacle that a widened mark then covers): it must bump a few
+    times per spot at most, go around the wall and reach the goal. On the coarse grid too,
+    where a trail cut by a mark could otherwise rejoin across it (coarse_to_fine)."""
+    shape = (80, 120)
+    empty = np.zeros(shape, bool)  # nothing is ever mapped
+    planner = FMMPlanner(PlannerConfig(coarse_above_cells=coarse_above_cells), shape=shape)
+    sim = PointSim(empty, (20.5, 10.5), 0.0)
+    results, _ = drive(planner, sim, empty, empty, disk_mask(shape, (20.5, 100.5), 2), budget=100)
+    assert results[-1].action == STOP and sim.rc[1] > 80  # the trail crosses cols 60-61 on row 20
+    world = np.zeros(shape, bool)
+    world[:56, 60:62] = True  # the gap is rows 56-79
+    sim = PointSim(world, sim.rc, sim.heading_deg)
+    goal = disk_mask(shape, (20.5, 10.5), 2)
+    spots = {}
+    for _ in range(300):
+        res = planner.plan(empty, empty, goal, sim.rc, sim.heading_deg)
+        if res.action == STOP:
+            break
+        if sim.step(res.action):
+            spot = tuple(int(v) for v in np.floor(sim.rc))
+            spots[spot] = spots.get(spot, 0) + 1
+            planner.record_collision(sim.rc, sim.heading_deg)
+    assert spots and max(spots.values()) <= 3, f"repeated bumps: {sorted(spots.items(), key=lambda kv: -kv[1])[:3]}"
+    assert res.action == STOP and sim.rc[1] < 60, f"stuck at {sim.rc} after {sim.collisions} collisions"
+
+
 def test_progress_counter_rebases_on_map_change():
     """A wall that appears on the map raises the distance; walking the detour still counts
     as progress, so the goal is not failed while the agent goes around."""
@@ -308,7 +354,7 @@ def test_field_is_reused_until_the_map_changes_within_reach(monkeypatch):
     """replan_every_steps: the FMM field is reused while nothing near the agent changed,
     and recomputed at once when an obstacle appears within a step of it, on a collision,
     or on a new goal."""
-    import navigator.planner as planner_module
+    import navigator.planner_fields as planner_module  # every FMM of the planner runs there
 
     calls = []
     real = planner_module.fmm_distance
@@ -447,7 +493,7 @@ def test_goal_picked_on_distance_from_agent_is_planned_exactly(monkeypatch):
     """A goal picked on distance_from_agent (FrontierExp) is planned on a small crop
     around it (the distance bounds the field needed): the same distance and short-term
     goal as on the whole crop, for a smaller FMM."""
-    import navigator.planner as planner_module
+    import navigator.planner_fields as planner_module  # every FMM of the planner runs there
 
     sizes = []
     real = planner_module.fmm_distance
@@ -477,7 +523,7 @@ def test_goal_picked_on_distance_from_agent_is_planned_exactly(monkeypatch):
 
 
 def test_unreachable_goal_costs_no_fmm(monkeypatch):
-    import navigator.planner as planner_module
+    import navigator.planner_fields as planner_module  # every FMM of the planner runs there
 
     calls = []
     real = planner_module.fmm_distance
@@ -495,7 +541,7 @@ def test_unreachable_goal_costs_no_fmm(monkeypatch):
 def test_replans_when_an_obstacle_appears_where_the_agent_now_is(monkeypatch):
     """The reuse window also follows the agent: after it walked away from where the field
     was computed, an obstacle seen next to it replans at once."""
-    import navigator.planner as planner_module
+    import navigator.planner_fields as planner_module  # every FMM of the planner runs there
 
     calls = []
     real = planner_module.fmm_distance
@@ -543,13 +589,14 @@ def test_short_term_goal_matches_the_reference():
 
 def test_crop_tracks_trail_and_collision_marks():
     planner = FMMPlanner(shape=(100, 100))
+    marks = planner.marks
     rng = np.random.default_rng(1)
     rc = np.array([50.5, 50.5])
     for _ in range(60):
         rc = np.clip(rc + rng.integers(-6, 7, size=2), 0, 99.9)
-        planner._visit(planner._cell(rc))
+        marks.visit(marks.cell(rc))
         if rng.random() < 0.3:
             planner.record_collision(tuple(rc), float(rng.uniform(0, 360)))
-    marks = planner.collision_map | planner._trail.astype(bool)
-    rows, cols = np.nonzero(marks)
-    assert planner._marks_box == (rows.min(), rows.max(), cols.min(), cols.max())
+    drawn = planner.collision_map | marks.trail.astype(bool)
+    rows, cols = np.nonzero(drawn)
+    assert marks.box == (rows.min(), rows.max(), cols.min(), cols.max())
