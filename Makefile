@@ -14,10 +14,10 @@ PYTEST_ARGS ?=
 WORKERS     ?= 2
 DATA_OUT    ?= data/datasets/default
 
-.PHONY: help install demo draw stats bench bench-world bench-data bench-train data data-paper inspect train ablate test clean-venv
+.PHONY: help install demo draw stats bench bench-world bench-data bench-train bench-nav data data-paper inspect train ablate eval eval-ablation test clean-venv
 
 help:
-	@echo "make demo        draw $(HOUSES) default-world houses, make a small dataset from them, inspect it"
+	@echo "make demo        the whole pipeline, small (about 15 min on 2 cores): houses drawn, data, training, evaluation, report"
 	@echo "make draw        draw one house (SPLIT=, INDEX=, TARGET=) to $(OUT)/"
 	@echo "make stats       co-occurrence statistics over 200 procedural houses"
 	@echo "make data        the default training dataset -> $(DATA_OUT) (WORKERS=$(WORKERS))"
@@ -25,6 +25,8 @@ help:
 	@echo "make inspect     metadata, bin histograms and a PNG of samples of $(DATA_OUT)"
 	@echo "make train       train the default model on $(DATA_OUT) (CPU, about an hour) and export it"
 	@echo "make ablate      the five partitions and the regression variant, one table"
+	@echo "make eval        score every method on the default test suite with $(EXPORT) (about 30 min)"
+	@echo "make eval-ablation  Ours-CF with every export of make ablate (table III)"
 	@echo "make bench       world, data-generation and training benchmarks"
 	@echo "make test        create the environment if needed and run the test suite"
 
@@ -37,11 +39,18 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-# The main job on the built-in world, small: houses drawn, a small dataset made and inspected.
+# The main job on the built-in world, small, every stage once (rebuilds data/demo/):
+# houses drawn, a dataset made and inspected, a model trained and exported, episodes scored.
+DEMO_HOUSES ?= 40
 demo: $(STAMP)
-	$(PY) -m datagen.draw --split $(SPLIT) --count $(HOUSES) --target $(TARGET) --out $(OUT)
-	$(PY) -m datagen.generate --out data/datasets/demo --num-shards $(HOUSES) --episodes-per-shard 2 --workers $(WORKERS)
-	$(PY) -m datagen.inspect_store data/datasets/demo --png $(OUT)/samples_demo.png --target $(TARGET)
+	rm -rf data/demo
+	$(PY) -m datagen.draw --split $(SPLIT) --count 2 --target $(TARGET) --out data/demo/figures
+	$(PY) -m datagen.generate --out data/demo/dataset --num-shards $(DEMO_HOUSES) --episodes-per-shard 2 --workers $(WORKERS)
+	$(PY) -m datagen.inspect_store data/demo/dataset --png data/demo/figures/samples.png --target $(TARGET)
+	$(PY) -m model.train fit --config model/configs/demo.yaml
+	$(PY) -m navigator.evaluate --export data/demo/export --out data/demo/eval --houses 4 --episodes-per-house 1 \
+		--methods RandomExp FrontierExp Ours-CF Oracle --semantics detector --figures 1 --workers $(WORKERS)
+	@echo "[demo] report: data/demo/eval/report.md  figures: data/demo/figures/ data/demo/eval/figures/"
 
 INDEX ?= 0
 draw: $(STAMP)
@@ -50,7 +59,7 @@ draw: $(STAMP)
 stats: $(STAMP)
 	$(PY) -m datagen.stats --houses 200
 
-bench: bench-world bench-data bench-train
+bench: bench-world bench-data bench-train bench-nav
 
 bench-world: $(STAMP)
 	$(PY) -m datagen.bench_world
@@ -61,6 +70,9 @@ bench-data: $(STAMP)
 bench-train: $(STAMP)
 	$(PY) -m model.bench_train --store $(DATA_OUT)
 
+bench-nav: $(STAMP)
+	$(PY) -m navigator.bench_nav --export $(EXPORT)
+
 TRAIN_ARGS ?=
 train: $(STAMP)
 	$(PY) -m model.train fit --config model/configs/default.yaml $(TRAIN_ARGS)
@@ -68,6 +80,15 @@ train: $(STAMP)
 ABLATE_ARGS ?=
 ablate: $(STAMP)
 	$(PY) -m model.ablate --config model/configs/default.yaml --out data/ablate $(ABLATE_ARGS)
+
+EXPORT   ?= data/exports/default
+EVAL_ARGS ?=
+eval: $(STAMP)
+	$(PY) -m navigator.evaluate --export $(EXPORT) --out data/eval/default --workers $(WORKERS) $(EVAL_ARGS)
+
+eval-ablation: $(STAMP)
+	$(PY) -m navigator.evaluate --export $(EXPORT) --out data/eval/ablation --workers $(WORKERS) \
+		--methods Ours-CF --semantics detector --figures 0 --ablation $(wildcard data/ablate/*/export) $(EVAL_ARGS)
 
 data: $(STAMP)
 	$(PY) -m datagen.generate --out $(DATA_OUT) --workers $(WORKERS)

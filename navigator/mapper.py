@@ -148,11 +148,12 @@ class SemanticMapper:
         valid = (depth_m >= cam.min_depth_m) & (depth_m <= cam.max_depth_m)
         pts = depth_to_points(depth_m, pose, cam, stride)[valid]
         sem = semantic[valid]
+        pix = np.flatnonzero(valid)
         n = cfg.global_size_cells
         col = np.floor((pts[:, 0] - self.grid.origin_xy_m[0]) / cfg.cell_size_m).astype(np.int64)
         row = np.floor((pts[:, 1] - self.grid.origin_xy_m[1]) / cfg.cell_size_m).astype(np.int64)
         inside = (row >= 0) & (row < n) & (col >= 0) & (col < n)
-        row, col, z, sem = row[inside], col[inside], pts[inside, 2], sem[inside]
+        row, col, z, sem, pix = row[inside], col[inside], pts[inside, 2], sem[inside], pix[inside]
         # explored: this frame's floor projection, small gaps closed, OR-ed into the map
         frame = np.zeros((n, n), dtype=np.uint8)
         frame[row, col] = 1
@@ -163,5 +164,8 @@ class SemanticMapper:
         self.global_map[EXPLORED] |= frame.astype(bool)
         band = (z >= cfg.obstacle_min_height_m) & (z <= cfg.obstacle_max_height_m)
         self.global_map[OBSTACLE, row[band], col[band]] = True
+        # this frame's band points (global cells, labels with -1 = none, flat pixel
+        # indices): for callers that weigh evidence over frames (the navigator's votes)
+        self.last_band = (row[band], col[band], sem[band], pix[band])
         lab = band & (sem >= 0) & (sem < NUM_SEMANTIC)
         self.global_map[2 + sem[lab].astype(np.int64), row[lab], col[lab]] = True

@@ -1,0 +1,365 @@
+"""The navigator: a trained distance model (or the ground truth, or nothing) driving an
+agent to an object of a goal category.
+
+    nav = Navigator.from_export("data/exports/default", strategy="cf")
+    nav.reset("chair")
+    while True:
+        action = nav.act(obs)       # obs: depth, semantic labels or masks, RGB, pose
+        if action == STOP: break
+        obs = robot.step(action)
+
+Each step: the mapper adds the frame to the 17-channel map; the distance model re-predicts
+the local map every `predict_every_steps` (default every step); once the goal category is
+on the map (at least `min_target_cells` cells) its cells become the goal, and STOP is
+returned when the planner distance to them is within the planner's stop radius (0.5 m, half
+the 1 m success distance); otherwise the strategy puts a mid-term goal on B_exp (see
+navigator/strategies.py), falling back to RandomExp when every candidate is far, and the
+FMM planner acts. Strategies: "pp", "cf", "def" (with a door classifier, see doors.py),
+"oracle" (CF on the ground-truth distance: give an OracleDistance), and the baselines
+"random" (RandomExp) and "frontier" (FrontierExp), which go for the target the same way.
+
+An observation is any object with `depth_m` (H, W) float metres (0 = no return),
+`semantic` (H, W) integer labels (-1 = none, 0..14 the categories) or (15, H, W) bool
+masks, `rgb` (H, W, 3) uint8 or None, and `pose` (x_m, y_m, heading_deg) in any fixed
+frame (odometry integrated from the start will do; the map is aligned with that frame's
+axes). Collisions are inferred: a MOVE_FORWARD that moved less than
+`collision_min_move_m`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import defaultdict
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from datagen.camera import Pose
+from datagen.categories import NUM_SEMANTIC, TARGET_CATEGORIES, target_index
+from navigator.actions import MOVE_FORWARD, STOP, TURN_LEFT
+from navigator.distance import BIN_VALUES, DistanceSource, ModelDistance, Prediction
+from navigator.doors import DoorClassifier
+from navigator.exploration import ExplorationObs, FrontierExp, FrontierExpConfig, RandomExp, RandomExpConfig, _stamp_disk
+from navigator.frontier import near_frontier_mask
+from navigator.mapper import EXPLORED, OBSTACLE, MapperConfig, SemanticMapper
+from navigator.planner import FMMPlanner, PlannerConfig
+from navigator.strategies import select_goal
+
+NAV_STRATEGIES = ("pp", "cf", "def", "oracle", "random", "frontier")
+_MODEL_STRATEGIES = ("pp", "cf", "def", "oracle")
+_BOX3 = np.ones((3, 3), np.uint8)
+
+
+@dataclass(frozen=True)
+class NavigatorConfig:
+    strategy: str = "cf"
+    predict_every_steps: int = 1
+    bin_value: str = "expected"  # "expected" or "midpoint" (see navigator/distance.py)
+    frontier_radius_m: float = 1.0  # B_exp
+    door_sector_deg: float = 120.0
+    door_threshold: float = 0.5
+    goal_keep_margin_m: float = 0.25  # hysteresis of the mid-term goal
+    goal_done_radius_m: float = 0.75  # a reached or failed mid-term goal rules out this disk
+    # Goal cells are trusted when seen as the goal category in >= target_min_votes frames
+    # and in >= target_min_vote_fraction of the frames whose band points fell on them (a
+    # detector confuses a bed with a couch in a few frames, not in most), and when they
+    # form a piece of >= min_target_cells cells.
+    # Votes count a pixel's label only where its 3 x 3 neighbourhood has the same label: a
+    # detector's mask bleeds over an object's silhouette onto the wall behind it, which
+    # the depth puts up to a metre away (a couch "seen" on the wall behind it).
+    target_min_votes: int = 2
+    target_min_vote_fraction: float = 0.25
+    min_target_cells: int = 4
+    collision_min_move_m: float = 0.05
+    seed: int = 0  # RandomExp's fallback draws its first corner from this
+    mapper: MapperConfig = field(default_factory=MapperConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    random: RandomExpConfig = field(default_factory=RandomExpConfig)
+    frontier: FrontierExpConfig = field(default_factory=FrontierExpConfig)
+
+    def __post_init__(self) -> None:
+        if self.strategy not in NAV_STRATEGIES:
+            raise ValueError(f"unknown strategy {self.strategy!r}; expected one of {NAV_STRATEGIES}")
+        if self.bin_value not in BIN_VALUES:
+            raise ValueError(f"bin_value must be one of {BIN_VALUES}, got {self.bin_value!r}")
+        if self.predict_every_steps < 1 or self.min_target_cells < 1 or self.target_min_votes < 1:
+            raise ValueError("predict_every_steps, min_target_cells and target_min_votes must be >= 1")
+        if not 0 <= self.target_min_vote_fraction <= 1:
+            raise ValueError(f"target_min_vote_fraction must be in [0, 1], got {self.target_min_vote_fraction}")
+        if not 0 < self.door_sector_deg <= 360 or not 0 <= self.door_threshold <= 1:
+            raise ValueError("door_sector_deg must be in (0, 360] and door_threshold in [0, 1]")
+        if min(self.frontier_radius_m, self.goal_keep_margin_m, self.goal_done_radius_m, self.collision_min_move_m) < 0:
+            raise ValueError("radii, margins and collision_min_move_m must be >= 0")
+
+
+def parse_observation(obs, camera) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, Pose]:
+    """(depth, labels, rgb, pose) of an observation, checked against the camera."""
+    h, w = camera.height_px // camera.map_stride, camera.width_px // camera.map_stride
+    depth = getattr(obs, "depth_m", None)
+    if not isinstance(depth, np.ndarray) or depth.shape != (h, w) or depth.dtype.kind != "f":
+        got = None if not isinstance(depth, np.ndarray) else f"{depth.shape} {depth.dtype}"
+        raise ValueError(f"observation depth_m must be a float ({h}, {w}) array in metres, got {got}")
+    sem = getattr(obs, "semantic", None)
+    if not isinstance(sem, np.ndarray):
+        raise ValueError(f"observation semantic must be an array, got {type(sem).__name__}")
+    if sem.shape == (NUM_SEMANTIC, h, w) and sem.dtype == bool:
+        labels = np.where(sem.any(axis=0), sem.argmax(axis=0), -1).astype(np.int16)
+    elif sem.shape == (h, w) and sem.dtype.kind in "iu":
+        labels = sem.astype(np.int16)
+        if labels.size and (labels.min() < -1 or labels.max() >= NUM_SEMANTIC):
+            raise ValueError(f"observation semantic labels must be in -1..{NUM_SEMANTIC - 1}, got {labels.min()}..{labels.max()}")
+    else:
+        raise ValueError(
+            f"observation semantic must be ({h}, {w}) integer labels or ({NUM_SEMANTIC}, {h}, {w}) bool masks, got {sem.shape} {sem.dtype}"
+        )
+    rgb = getattr(obs, "rgb", None)
+    if rgb is not None and (not isinstance(rgb, np.ndarray) or rgb.ndim != 3 or rgb.shape[2] != 3):
+        raise ValueError(f"observation rgb must be (H, W, 3) or None, got {getattr(rgb, 'shape', type(rgb).__name__)}")
+    p = getattr(obs, "pose", None)
+    if not isinstance(p, Pose):
+        try:
+            x, y, hd = (float(v) for v in p)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"observation pose must be a Pose or (x_m, y_m, heading_deg), got {p!r}") from e
+        p = Pose(x, y, hd)
+    if not all(math.isfinite(v) for v in (p.x_m, p.y_m, p.heading_deg)):
+        raise ValueError(f"observation pose is not finite: {p}")
+    return depth, labels, rgb, p
+
+
+class Navigator:
+    def __init__(self, config: NavigatorConfig | None = None, distance: DistanceSource | None = None, door_classifier: DoorClassifier | None = None):
+        self.config = cfg = config or NavigatorConfig()
+        if cfg.strategy in _MODEL_STRATEGIES and distance is None:
+            raise ValueError(f"strategy {cfg.strategy!r} needs a distance source (an export, or the ground truth for 'oracle')")
+        if cfg.strategy == "def" and door_classifier is None:
+            raise ValueError("strategy 'def' needs a door classifier (navigator.doors)")
+        self.distance, self.door_classifier = distance, door_classifier
+        self.mapper = SemanticMapper(cfg.mapper)
+        self.planner = FMMPlanner(cfg.planner)
+        self.random = RandomExp(cfg.random)
+        self.frontier = FrontierExp(cfg.frontier)
+        self.goal_category: str | None = None
+
+    @classmethod
+    def from_export(cls, folder: str | Path, strategy: str | None = None, config: NavigatorConfig | None = None,
+                    door_classifier: DoorClassifier | None = None, device: str = "cpu", bf16: bool = True) -> "Navigator":
+        """A navigator driven by an export; `strategy` overrides the config's (default "cf")."""
+        cfg = config or NavigatorConfig()
+        if strategy is not None and strategy != cfg.strategy:
+            cfg = replace(cfg, strategy=strategy)
+        src = ModelDistance.from_export(folder, device=device, bf16=bf16, bin_value=cfg.bin_value)
+        ex = src.config
+        m = cfg.mapper
+        if not math.isclose(ex.cell_size_m, m.cell_size_m) or ex.local_size_cells != m.local_size_cells:
+            raise ValueError(
+                f"export {folder}: map of {ex.local_size_cells} cells of {ex.cell_size_m} m, the navigator's mapper "
+                f"{m.local_size_cells} of {m.cell_size_m} m"
+            )
+        return cls(cfg, src, door_classifier)
+
+    # -- episode --------------------------------------------------------------------------
+    def reset(self, goal_category: str) -> None:
+        if goal_category not in TARGET_CATEGORIES:
+            raise ValueError(f"unknown goal category {goal_category!r}; expected one of {list(TARGET_CATEGORIES)}")
+        self.goal_category = goal_category
+        self.goal_channel = 2 + target_index(goal_category)
+        self.step = 0
+        self._last_action: int | None = None
+        self._last_pose: Pose | None = None
+        self.prediction: Prediction | None = None
+        self.prediction_origin_rc = (0, 0)
+        self.goal_rc: tuple[int, int] | None = None  # mid-term goal (global map cell)
+        self.mode = "start"
+        self.door_prob = 0.0
+        self.collisions = 0
+        # seconds per module over the episode (the evaluator's table IV)
+        self.timing_s: dict[str, float] = defaultdict(float)
+
+    def _start(self, pose: Pose) -> None:
+        cfg = self.config
+        self.mapper.reset(pose)
+        shape = self.mapper.global_map.shape[1:]
+        self.planner.reset(shape)
+        rng = np.random.default_rng([cfg.seed, target_index(self.goal_category)])
+        self.random.reset(shape, rng)
+        self.frontier.reset(shape, rng)
+        self.done = np.zeros(shape, bool)  # mid-term goals reached or failed
+        self.ignored = np.zeros(shape, bool)  # goal-category cells that could not be reached
+        self.votes = np.zeros((NUM_SEMANTIC, *shape), np.uint16)  # frames that saw category k here
+        self.band_votes = np.zeros(shape, np.uint16)  # frames with any band point here
+        self._value = np.full(shape, np.inf, np.float32)
+        self._far = np.ones(shape, bool)
+
+    def act(self, obs) -> int:
+        if self.goal_category is None:
+            raise RuntimeError("call reset(goal_category) before act()")
+        cfg = self.config
+        depth, labels, rgb, pose = parse_observation(obs, cfg.mapper.camera)
+        if self._last_pose is None:
+            self._start(pose)
+        elif self._last_action == MOVE_FORWARD:
+            moved = math.hypot(pose.x_m - self._last_pose.x_m, pose.y_m - self._last_pose.y_m)
+            if moved < cfg.collision_min_move_m:
+                self.collisions += 1
+                rc = self._agent_rc(pose)
+                for p in (self.planner, self.random.planner, self.frontier.planner):
+                    p.record_collision(rc, pose.heading_deg)
+        tm = self.timing_s
+        t0 = time.perf_counter()
+        self.mapper.update(depth, labels, pose)
+        self._vote(labels)
+        t1 = time.perf_counter()
+        tm["semantic mapping"] += t1 - t0
+        if self.door_classifier is not None:
+            self.door_prob = float(self.door_classifier(rgb, depth, pose))
+        if self.distance is not None and self.step % cfg.predict_every_steps == 0:
+            self._predict()
+        t2 = time.perf_counter()
+        tm["distance prediction"] += t2 - t1
+        action = self._decide(pose)
+        tm["goal selection + planning"] += time.perf_counter() - t2
+        self.step += 1
+        self._last_action, self._last_pose = action, pose
+        return action
+
+    # -- internals ------------------------------------------------------------------------
+    def _agent_rc(self, pose: Pose) -> tuple[float, float]:
+        cr = self.mapper.grid.to_cell(np.array([pose.x_m, pose.y_m]))
+        return float(cr[1]), float(cr[0])
+
+    def _predict(self) -> None:
+        self.prediction = self.distance.predict(self.model_input(), self.mapper.local_grid)
+        self.prediction_origin_rc = r0, c0 = self.mapper.local_origin_rc
+        t = target_index(self.goal_category)
+        n = self.prediction.value_m.shape[-1]
+        self._value.fill(np.inf)
+        self._far.fill(True)
+        self._value[r0 : r0 + n, c0 : c0 + n] = self.prediction.value_m[t]
+        self._far[r0 : r0 + n, c0 : c0 + n] = self.prediction.far[t]
+
+    def _vote(self, labels: np.ndarray) -> None:
+        """Count, per cell, the frames whose band points fell on it, and per category the
+        frames that labelled it so (each frame counts once per cell; labels of pixels at a
+        mask's border do not count, see NavigatorConfig)."""
+        r, c, _, pix = self.mapper.last_band
+        if not len(r):
+            return
+        inner = (cv2.erode(labels, _BOX3) == labels) & (cv2.dilate(labels, _BOX3) == labels)
+        sem = np.where(inner, labels, -1).reshape(-1)[pix]
+        n2 = self.band_votes.size
+        cell = r.astype(np.int64) * self.band_votes.shape[1] + c
+        self.band_votes.reshape(-1)[np.unique(cell)] += 1
+        lab = sem >= 0
+        if lab.any():
+            self.votes.reshape(-1)[np.unique(sem[lab].astype(np.int64) * n2 + cell[lab])] += 1
+
+    def trusted(self, votes: np.ndarray, band: np.ndarray) -> np.ndarray:
+        """Which mapped category cells the votes support (see NavigatorConfig)."""
+        cfg = self.config
+        return (votes >= cfg.target_min_votes) & (votes >= cfg.target_min_vote_fraction * band)
+
+    def model_input(self) -> np.ndarray:
+        """The local map with only the trusted category cells: the model was trained on
+        maps of ground-truth semantics, and one frame's confusion should not move it."""
+        m = self.mapper.local_map.copy()
+        r0, c0 = self.mapper.local_origin_rc
+        n = m.shape[-1]
+        m[2:] &= self.trusted(self.votes[:, r0 : r0 + n, c0 : c0 + n], self.band_votes[r0 : r0 + n, c0 : c0 + n])
+        return m
+
+    def target_mask(self) -> np.ndarray:
+        """The trusted goal-category cells (see NavigatorConfig), minus unreachable ones."""
+        cfg = self.config
+        m = self.mapper.global_map[self.goal_channel] & ~self.ignored
+        if not m.any():
+            return m
+        m &= self.trusted(self.votes[self.goal_channel - 2], self.band_votes)
+        if int(m.sum()) < cfg.min_target_cells:
+            return np.zeros_like(m)
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(m.view(np.uint8), connectivity=8)
+        keep = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= cfg.min_target_cells) + 1
+        return np.isin(lab, keep) if len(keep) < n - 1 else m
+
+    def _decide(self, pose: Pose) -> int:
+        g = self.mapper.global_map
+        obstacle, explored = g[OBSTACLE], g[EXPLORED]
+        rc, hd = self._agent_rc(pose), pose.heading_deg
+        target = self.target_mask()
+        if target.any():
+            res = self.planner.plan(obstacle, explored, target, rc, hd)
+            if res.action == STOP:
+                self.mode = "stop"
+                return STOP
+            if res.reachable and not res.failed:
+                self.mode, self.goal_rc = "target", None
+                return res.action
+            self.ignored |= target  # seen but not reachable: keep exploring
+            self.planner.reset_goal()
+        strategy = self.config.strategy
+        xo = ExplorationObs(
+            obstacle=obstacle, explored=explored, agent_rc=rc, heading_deg=hd, step=self.step,
+            window_origin_rc=self.mapper.local_origin_rc, window_size_cells=(self.config.mapper.local_size_cells,) * 2,
+        )
+        if strategy == "frontier":
+            self.mode = "frontier"
+            return self.frontier.act(xo)
+        if strategy == "random":
+            self.mode = "random"
+            return self.random.act(xo)
+        for _ in range(2):  # the chosen goal, then at most one re-choice in this step
+            if self.goal_rc is None or self.step % self.config.predict_every_steps == 0:
+                self._choose(obstacle, explored, rc, hd)
+            if self.goal_rc is None:
+                self.mode = "random"
+                return self.random.act(xo)
+            goal = np.zeros_like(obstacle)
+            goal[self.goal_rc] = True
+            res = self.planner.plan(obstacle, explored, goal, rc, hd)
+            if res.reachable and not res.failed and res.action != STOP:
+                self.mode = "goal"
+                return res.action
+            self._done(self.goal_rc)  # reached (STOP) or failed: rule the spot out, choose again
+        self.mode = "random"
+        return TURN_LEFT
+
+    def _done(self, rc: tuple[int, int]) -> None:
+        _stamp_disk(self.done, (rc[0] + 0.5, rc[1] + 0.5), self.config.goal_done_radius_m / self.config.planner.cell_size_m)
+        self.goal_rc = None
+        self.planner.reset_goal()
+
+    def _choose(self, obstacle: np.ndarray, explored: np.ndarray, rc, hd: float) -> None:
+        t0 = time.perf_counter()
+        try:
+            self._choose_goal(obstacle, explored, rc, hd)
+        finally:
+            self.timing_s["goal selection"] += time.perf_counter() - t0
+
+    def _choose_goal(self, obstacle: np.ndarray, explored: np.ndarray, rc, hd: float) -> None:
+        cfg = self.config
+        b_exp = near_frontier_mask(explored, obstacle, cfg.frontier_radius_m, cfg.planner.cell_size_m)
+        cand = b_exp & ~obstacle & ~self.done
+        if not cand.any():
+            self.goal_rc = None
+            return
+        reach = self.planner.distance_from_agent(obstacle, explored, rc)
+        near = cfg.planner.stop_radius_m + cfg.planner.cell_size_m
+        if self.goal_rc is not None and reach[self.goal_rc] <= near:  # reached: rule it out
+            self._done(self.goal_rc)
+            cand &= ~self.done
+        # a goal already inside the stop radius would be "reached" at once
+        cand &= reach > near
+        strategy = "cf" if cfg.strategy == "oracle" else cfg.strategy
+        choice = select_goal(
+            strategy, self._value, self._far, cand, reach, agent_rc=rc, heading_deg=hd, door_prob=self.door_prob,
+            sector_deg=cfg.door_sector_deg, door_threshold=cfg.door_threshold, previous_rc=self.goal_rc,
+            keep_margin_m=cfg.goal_keep_margin_m,
+        )
+        new = None if choice is None else choice.rc
+        if new != self.goal_rc:
+            self.planner.reset_goal()
+        self.goal_rc = new
+

@@ -1,0 +1,132 @@
+"""Where the navigator's distance map comes from: the trained model (an export) or, for the
+Oracle, the ground truth.
+
+    source = ModelDistance.from_export("data/exports/default")
+    pred = source.predict(local_map, local_grid)      # Prediction: metres, bins, "far"
+
+A bin prediction becomes metres for the strategies' argmin in one of two ways (DESIGN.md
+section 3), `bin_value`:
+- "expected" (default): the expected value of the bin representatives under the predicted
+  bin probabilities; it ranks cells inside one bin by the model's confidence, so ties are
+  rare and the argmin is stable from step to step.
+- "midpoint": the representative of the most likely bin (its midpoint, twice the lower edge
+  for the open last bin); whole regions tie and the planner distance breaks the ties.
+The regression variant predicts metres directly. "far" marks cells whose most likely bin is
+the last (open) one; for the regression model and the oracle, cells at or beyond the last
+finite edge of the default partition (8 m). When every candidate is far, the strategies
+fall back to random exploration.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+import torch
+
+from datagen.bins import DEFAULT_PARTITION_M, bin_midpoints_m, distance_to_bins, validate_partition
+from datagen.categories import MAP_CHANNELS, TARGET_CATEGORIES
+from datagen.store import crop_gt
+from datagen.topdown import GridSpec
+
+BIN_VALUES = ("expected", "midpoint")
+
+
+@dataclass
+class Prediction:
+    value_m: np.ndarray  # (n_T, S, S) float32 metres (inf allowed)
+    bins: np.ndarray  # (n_T, S, S) int8: the most likely bin (partition below)
+    far: np.ndarray  # (n_T, S, S) bool: in the last (open) bin
+    partition_m: tuple[float, ...]
+
+
+class DistanceSource(Protocol):
+    partition_m: tuple[float, ...]
+
+    def predict(self, local_map: np.ndarray, local_grid: GridSpec) -> Prediction: ...
+
+
+class ModelDistance:
+    """The exported UNet on the CPU (or a given device). bf16 autocast on CPU halves the
+    latency of the width-16 network (15 ms against 31 ms per map on 2 cores, make
+    bench-train) and leaves the argmax bins practically unchanged."""
+
+    def __init__(self, net: torch.nn.Module, config, device: str = "cpu", bf16: bool = True, bin_value: str = "expected"):
+        if bin_value not in BIN_VALUES:
+            raise ValueError(f"bin_value must be one of {BIN_VALUES}, got {bin_value!r}")
+        if tuple(config.map_channels) != MAP_CHANNELS:
+            raise ValueError(f"export map channels {list(config.map_channels)} differ from this distnav's {list(MAP_CHANNELS)}")
+        if tuple(config.target_categories) != TARGET_CATEGORIES:
+            raise ValueError(f"export targets {list(config.target_categories)} differ from {list(TARGET_CATEGORIES)}")
+        self.net, self.config, self.device = net, config, torch.device(device)
+        self.bf16, self.bin_value = bf16, bin_value
+        self.regression = config.partition_m is None
+        self.partition_m = DEFAULT_PARTITION_M if self.regression else validate_partition(config.partition_m)
+        self._mids = torch.as_tensor(bin_midpoints_m(self.partition_m), dtype=torch.float32).view(1, -1, 1, 1)
+        self.local_size_cells = int(config.local_size_cells)
+
+    @classmethod
+    def from_export(cls, folder: str | Path, device: str = "cpu", **kwargs) -> "ModelDistance":
+        from model.export import load_export  # torch + safetensors only, no Lightning
+
+        net, cfg = load_export(folder, device)
+        return cls(net, cfg, device, **kwargs)  # a regression export ignores bin_value
+
+    @torch.inference_mode()
+    def raw(self, local_map: np.ndarray) -> torch.Tensor:
+        """The network's output for one map: (n_T, n_b, S, S) logits or (n_T, S, S) metres."""
+        x = torch.from_numpy(np.ascontiguousarray(local_map, dtype=np.float32))[None].to(self.device)
+        x = x.contiguous(memory_format=torch.channels_last)
+        dev = self.device.type
+        with torch.autocast(device_type=dev, dtype=torch.bfloat16, enabled=self.bf16 and dev == "cpu"):
+            out = self.net(x)
+        out = out.float()
+        if self.regression:
+            return out[0].clamp(0.0, float(self.config.max_distance_m))
+        return self.net.split_targets(out)[0]
+
+    def predict(self, local_map: np.ndarray, local_grid: GridSpec | None = None) -> Prediction:
+        n = self.local_size_cells
+        if local_map.shape != (len(MAP_CHANNELS), n, n):
+            raise ValueError(f"local map of shape {local_map.shape}; the export expects {(len(MAP_CHANNELS), n, n)}")
+        out = self.raw(local_map)
+        if self.regression:
+            value = out.numpy()
+            bins = distance_to_bins(value, self.partition_m).astype(np.int8)
+            far = value >= self.partition_m[-2]
+            return Prediction(value.astype(np.float32), bins, far, self.partition_m)
+        bins_t = out.argmax(dim=1)
+        if self.bin_value == "expected":
+            value = (torch.softmax(out, dim=1) * self._mids).sum(dim=1)
+        else:
+            value = self._mids[0, :, 0, 0][bins_t]
+        last = len(self.partition_m) - 1
+        bins = bins_t.numpy().astype(np.int8)
+        return Prediction(value.numpy().astype(np.float32), bins, bins == last, self.partition_m)
+
+
+class OracleDistance:
+    """The ground-truth distance maps of the house, cropped under the agent's local window
+    (the Oracle: CF on the true distance, an upper bound of what a perfect model gives)."""
+
+    def __init__(self, gt_m: np.ndarray, house_grid: GridSpec, local_size_cells: int = 240):
+        if gt_m.ndim != 3 or gt_m.shape[0] != len(TARGET_CATEGORIES):
+            raise ValueError(f"oracle GT must be (6, H, W), got {gt_m.shape}")
+        self.gt_m, self.grid, self.local_size_cells = gt_m, house_grid, local_size_cells
+        self.partition_m = DEFAULT_PARTITION_M
+
+    def crop(self, local_grid: GridSpec) -> np.ndarray:
+        c = self.grid.cell_size_m
+        if not math.isclose(local_grid.cell_size_m, c):
+            raise ValueError(f"local grid cell {local_grid.cell_size_m} m differs from the GT's {c} m")
+        dr = int(round((local_grid.origin_xy_m[1] - self.grid.origin_xy_m[1]) / c))
+        dc = int(round((local_grid.origin_xy_m[0] - self.grid.origin_xy_m[0]) / c))
+        return crop_gt(self.gt_m, (dr, dc), self.local_size_cells)
+
+    def predict(self, local_map: np.ndarray, local_grid: GridSpec) -> Prediction:
+        value = self.crop(local_grid)
+        bins = distance_to_bins(value, self.partition_m).astype(np.int8)
+        return Prediction(value, bins, bins == len(self.partition_m) - 1, self.partition_m)

@@ -1,0 +1,117 @@
+"""The ObjectNav episode list of an evaluation suite: fixed, seeded, the same for every method.
+
+An episode is a test house (seeds disjoint from training and validation), a goal category
+present on its floor and reachable, and a start pose: a random traversable cell at least
+`min_start_margin_m` (geodesic) outside the success region, i.e. at geodesic distance
+>= success_distance_m + min_start_margin_m from the nearest goal object (Habitat's
+ObjectNav episodes start at least 1 m from the goal's success region too), with a uniform
+random heading. Goals cycle through the six categories over the suite (the next one present
+in the house), so every column of table II gets episodes.
+
+SPL's shortest path l is the geodesic distance from the start to the success region:
+d(start) - success_distance_m, with d the ground-truth distance map (datagen/geodesic.py).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from datagen.categories import TARGET_CATEGORIES
+from datagen.geodesic import target_distance_maps
+from datagen.houses import SPLIT_SEEDS, generate_house_with_topdown, house_seed
+from datagen.scene import Scene
+from datagen.topdown import TopDownMaps
+
+
+@dataclass(frozen=True)
+class SuiteConfig:
+    split: str = "test"
+    first_house: int = 0
+    num_houses: int = 12
+    episodes_per_house: int = 3
+    seed: int = 0
+    success_distance_m: float = 1.0
+    min_start_margin_m: float = 1.0
+    max_steps: int = 500
+
+    def __post_init__(self) -> None:
+        if self.split not in SPLIT_SEEDS:
+            raise ValueError(f"unknown split {self.split!r}; expected one of {list(SPLIT_SEEDS)}")
+        if self.split == "train":
+            raise ValueError("episodes on training houses would not measure unseen environments; use 'test' or 'val'")
+        if self.num_houses < 1 or self.episodes_per_house < 1 or self.first_house < 0:
+            raise ValueError("need num_houses >= 1, episodes_per_house >= 1, first_house >= 0")
+        if self.success_distance_m <= 0 or self.min_start_margin_m < 0 or self.max_steps < 1:
+            raise ValueError("need success_distance_m > 0, min_start_margin_m >= 0, max_steps >= 1")
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    episode_id: int
+    house_seed: int
+    goal: str
+    start: tuple[float, float, float]  # x_m, y_m, heading_deg
+    geodesic_m: float  # l of SPL: start to the success region
+
+    @classmethod
+    def from_json(cls, d: dict) -> "EpisodeSpec":
+        return cls(int(d["episode_id"]), int(d["house_seed"]), str(d["goal"]), tuple(float(v) for v in d["start"]), float(d["geodesic_m"]))
+
+
+def load_house(seed: int) -> tuple[Scene, TopDownMaps, np.ndarray]:
+    """Scene, top-down maps and the (6, H, W) ground-truth distance of a procedural house."""
+    scene, td = generate_house_with_topdown(seed)
+    return scene, td, target_distance_maps(scene, td)
+
+
+def house_episodes(cfg: SuiteConfig, index: int, td: TopDownMaps, gt: np.ndarray, next_goal: int) -> tuple[list[EpisodeSpec], int]:
+    """The episodes of house `index` of the suite; goals continue the suite's cycle at
+    `next_goal`; returns them and where the cycle goes on."""
+    seed = house_seed(cfg.split, cfg.first_house + index)
+    rng = np.random.default_rng([cfg.seed, seed])
+    free = np.argwhere(td.traversable)
+    min_d = cfg.success_distance_m + cfg.min_start_margin_m
+    on_floor = gt[:, td.traversable]
+    usable = [t for t in range(len(TARGET_CATEGORIES)) if (np.isfinite(on_floor[t]) & (on_floor[t] >= min_d)).any()]
+    out: list[EpisodeSpec] = []
+    if not usable:
+        return out, next_goal
+    for k in range(cfg.episodes_per_house):
+        t = next(((next_goal + j) % len(TARGET_CATEGORIES)) for j in range(len(TARGET_CATEGORIES)) if (next_goal + j) % len(TARGET_CATEGORIES) in usable)
+        next_goal = (t + 1) % len(TARGET_CATEGORIES)
+        d = gt[t][free[:, 0], free[:, 1]]
+        ok = np.flatnonzero(np.isfinite(d) & (d >= min_d))
+        i = ok[rng.integers(len(ok))]
+        x, y = td.grid.cell_center_m(*free[i])
+        heading = float(rng.uniform(0.0, 360.0))
+        out.append(EpisodeSpec(index * cfg.episodes_per_house + k, seed, TARGET_CATEGORIES[t], (float(x), float(y), heading),
+                               float(d[i]) - cfg.success_distance_m))
+    return out, next_goal
+
+
+def make_episodes(cfg: SuiteConfig) -> list[EpisodeSpec]:
+    episodes: list[EpisodeSpec] = []
+    nxt = 0
+    for i in range(cfg.num_houses):
+        _, td, gt = load_house(house_seed(cfg.split, cfg.first_house + i))
+        eps, nxt = house_episodes(cfg, i, td, gt, nxt)
+        episodes += eps
+    return episodes
+
+
+def save_episodes(path: Path, cfg: SuiteConfig, episodes: list[EpisodeSpec]) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"suite": asdict(cfg), "episodes": [asdict(e) for e in episodes]}, indent=1))
+    return path
+
+
+def load_episodes(path: Path) -> tuple[SuiteConfig, list[EpisodeSpec]]:
+    try:
+        raw = json.loads(Path(path).read_text())
+        return SuiteConfig(**raw["suite"]), [EpisodeSpec.from_json(e) for e in raw["episodes"]]
+    except (OSError, KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"episode list {path}: {e}") from e

@@ -1,0 +1,230 @@
+"""`make eval`: every method on the same ObjectNav episodes in held-out houses, one report.
+
+    python -m navigator.evaluate --export data/exports/default --out data/eval/default
+        [--houses 12] [--episodes-per-house 3] [--workers 2] [--methods Ours-CF FrontierExp]
+        [--semantics detector gt] [--ablation data/ablate/*/export] [--figures 2]
+
+What runs is in navigator/runner.py (methods, success, SPL), the episodes in
+navigator/episodes.py. Houses are spread over spawned processes (one torch thread each).
+Outputs under --out: episodes.json (the fixed episode list), results.json (every record,
+the summary, the paired differences, timing), report.md (table II with bootstrap 95%
+intervals and episode counts, Ours-CF against the baselines with paired-bootstrap
+intervals, table I measured during navigation, table III for --ablation exports, table IV
+timing and episodes per hour), figures/ (an MP4 and a PNG strip per figure episode).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections import defaultdict
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, replace
+from multiprocessing import get_context
+from pathlib import Path
+
+from tqdm import tqdm
+
+from navigator.agent import NavigatorConfig
+from navigator.episodes import EpisodeSpec, SuiteConfig, make_episodes, save_episodes
+from navigator.report import (
+    paired_differences, summarize, table_i_markdown, table_iii_markdown, timing_markdown, write_report,
+)
+from navigator.runner import METHODS, SEMANTICS, EvalConfig, Runs, _init_worker, jobs, row_label, run_house
+
+
+def _check_exports(cfg: EvalConfig) -> dict[str, dict]:
+    """Load every export once here, so a bad one fails before any episode runs."""
+    from model.export import load_export
+
+    folders = ([cfg.export] if any(m.startswith("Ours") for m in cfg.methods) else []) + list(cfg.ablation)
+    out = {}
+    for f in folders:
+        _, ec = load_export(f)
+        out[f] = {"partition_m": ec.partition_m, "provenance": ec.provenance}
+    return out
+
+
+def _figure_ids(episodes: list[EpisodeSpec], count: int) -> tuple[int, ...]:
+    """The first episode of the first `count` houses: figures of different houses."""
+    seen, out = set(), []
+    for e in episodes:
+        if e.house_seed not in seen and len(out) < count:
+            seen.add(e.house_seed)
+            out.append(e.episode_id)
+    return tuple(out)
+
+
+def _merge(parts: list[Runs]) -> Runs:
+    total = Runs()
+    timing: dict[str, float] = defaultdict(float)
+    for p in parts:
+        total.records += p.records
+        for k, v in p.confusion.items():
+            total.confusion[k] = total.confusion.get(k, 0) + v
+        for k, v in p.timing_s.items():
+            timing[k] += v
+    total.timing_s = dict(timing)
+    total.records.sort(key=lambda r: (r["method"], r["episode_id"]))
+    return total
+
+
+def timing_ms(timing_s: dict[str, float], label: str) -> dict[str, float]:
+    """Per-step milliseconds of one method, in table IV's rows."""
+    steps = timing_s.get(f"{label}:steps", 0)
+    if not steps:
+        return {}
+    ms = lambda k: 1000.0 * timing_s.get(f"{label}:{k}", 0.0) / steps  # noqa: E731
+    out = {
+        "semantic mapping": ms("semantic mapping"),
+        "distance prediction": ms("distance prediction"),
+        "goal selection": ms("goal selection"),
+        "planning": ms("goal selection + planning") - ms("goal selection"),
+    }
+    out["total"] = total = sum(out.values())
+    out["simulator + evaluator"] = ms("wall") - total
+    return out
+
+
+def evaluate(cfg: EvalConfig, progress: bool = True) -> dict:
+    out = Path(cfg.out)
+    exports = _check_exports(cfg)
+    t0 = time.perf_counter()
+    episodes = make_episodes(cfg.suite)
+    if not episodes:
+        raise ValueError(f"suite {cfg.suite} has no episode (no house with a reachable goal category)")
+    save_episodes(out / "episodes.json", cfg.suite, episodes)
+    by_house: dict[int, list[EpisodeSpec]] = defaultdict(list)
+    for e in episodes:
+        by_house[e.house_seed].append(e)
+    fig = _figure_ids(episodes, cfg.figures)
+    parts: list[Runs] = []
+    bar = tqdm(total=len(episodes), desc="episodes (all methods)", unit="ep", disable=not progress)
+    if cfg.workers == 1:
+        from navigator.runner import _init_worker as init
+
+        init()
+        for seed, eps in by_house.items():
+            parts.append(run_house(cfg, seed, eps, fig))
+            bar.update(len(eps))
+    else:
+        with ProcessPoolExecutor(cfg.workers, mp_context=get_context("spawn"), initializer=_init_worker) as pool:
+            futs = {pool.submit(run_house, cfg, seed, eps, fig): len(eps) for seed, eps in by_house.items()}
+            for f in as_completed(futs):
+                parts.append(f.result())
+                bar.update(futs[f])
+    bar.close()
+    wall_s = time.perf_counter() - t0
+    runs = _merge(parts)
+    return report(cfg, runs, episodes, exports, wall_s)
+
+
+def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: dict, wall_s: float) -> dict:
+    labels = [j[0] for j in jobs(cfg)]
+    summary = summarize(runs.records, labels)
+    diffs = []
+    for sem in cfg.semantics:
+        ours = row_label("Ours-CF", sem)
+        against = [row_label(m, sem) for m in ("FrontierExp", "RandomExp") if m in cfg.methods]
+        if "Ours-CF" in cfg.methods and against:
+            diffs += paired_differences(runs.records, ours, against)
+    sections: dict[str, str] = {}
+    cmd = "python -m navigator.evaluate " + " ".join(sys.argv[1:]) if sys.argv and "evaluate" in sys.argv[0] else "navigator.evaluate.evaluate()"
+    n_runs = len(runs.records)
+    sections["Setup"] = "\n".join([
+        f"- command: `{cmd}`",
+        f"- {len(episodes)} episodes in {len({e.house_seed for e in episodes})} {cfg.suite.split} houses "
+        f"(seeds {min(e.house_seed for e in episodes)}..{max(e.house_seed for e in episodes)}), the same for every row; "
+        f"start >= {cfg.suite.min_start_margin_m} m (geodesic) outside the {cfg.suite.success_distance_m} m success region; "
+        f"at most {cfg.suite.max_steps} steps",
+        f"- export: `{cfg.export}`" + (f" (trained: {exports[cfg.export]['provenance'].get('command', '?')})" if cfg.export in exports else ""),
+        f"- distance from bins: {cfg.navigator.bin_value}; prediction every {cfg.navigator.predict_every_steps} step(s)",
+        "- Ours-DEF's door classifier is an oracle (the world's door masks), not a learned model",
+        f"- {n_runs} episode runs in {wall_s / 60:.1f} min on {cfg.workers} worker process(es): "
+        f"{3600 * n_runs / wall_s:.0f} episodes per hour",
+    ])
+    main_export = cfg.export if cfg.export in runs.confusion else next(iter(runs.confusion), None)
+    if main_export is not None:
+        part = exports[main_export]["partition_m"] or (1.0, 2.0, 4.0, 8.0, math.inf)
+        sections["Distance prediction during navigation (table I)"] = (
+            f"Bins of `{main_export}` on B_exp of the local map against the ground truth, all six targets, "
+            f"every {cfg.confusion_every_steps} steps of the detector rows.\n\n" + table_i_markdown(runs.confusion[main_export], part)
+        )
+    if cfg.ablation:
+        rows = []
+        for folder in cfg.ablation:
+            label = next(j[0] for j in jobs(cfg) if j[3] == folder and j[0].startswith("CF["))
+            m = exports[folder]["provenance"].get("metrics", {})
+            cell = summary["cells"].get(label, {}).get("average", {})
+            part = exports[folder]["partition_m"]
+            rows.append({
+                "variant": label[3:-1], "partition": "regression" if part is None else str(list(part)).replace("'", ""),
+                "mean_precision": m.get("val_mean_precision"), "mean_recall": m.get("val_mean_recall"),
+                "success": cell.get("success"), "spl": cell.get("spl"),
+            })
+        sections["Ablation of the distance partition (table III)"] = (
+            "Validation precision / recall of each export, and Ours-CF navigation with it (detector semantics).\n\n"
+            + table_iii_markdown(rows)
+        )
+    tm = timing_ms(runs.timing_s, "Ours-CF")
+    if tm:
+        sections["Timing (table IV)"] = (
+            "Per step, Ours-CF, measured inside the evaluation (one torch thread per worker process, "
+            f"{cfg.workers} processes on this machine); `make bench-nav` measures one process alone.\n\n"
+            + timing_markdown({k: v for k, v in tm.items() if not k.startswith("simulator")})
+            + f"\nRendering, detector and bookkeeping of the evaluator add {tm['simulator + evaluator']:.1f} ms per step.\n"
+        )
+    figs = sorted((Path(cfg.out) / "figures").glob("*.mp4")) if cfg.figures else []
+    if figs:
+        sections["Figures"] = "\n".join(f"- `figures/{p.name}` and `figures/{p.stem}.png`" for p in figs)
+    title = "ObjectNav evaluation"
+    write_report(Path(cfg.out), runs.records, summary, diffs, extra_sections=sections, title=title)
+    # table II first in the file is written by write_report; keep the raw timing beside it
+    res_path = Path(cfg.out) / "results.json"
+    res = json.loads(res_path.read_text())
+    res.update(timing_ms=tm, wall_s=wall_s, eval_config=_jsonable_cfg(cfg))
+    res_path.write_text(json.dumps(res, indent=1, allow_nan=False, default=str))
+    return {"summary": summary, "diffs": diffs, "timing_ms": tm, "wall_s": wall_s, "records": runs.records}
+
+
+def _jsonable_cfg(cfg: EvalConfig) -> dict:
+    d = asdict(cfg)
+    return json.loads(json.dumps(d, default=str).replace("Infinity", "null"))
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--export", default="data/exports/default")
+    ap.add_argument("--out", default="data/eval/default")
+    ap.add_argument("--split", default="test", choices=["test", "val"])
+    ap.add_argument("--first-house", type=int, default=0)
+    ap.add_argument("--houses", type=int, default=SuiteConfig.num_houses)
+    ap.add_argument("--episodes-per-house", type=int, default=SuiteConfig.episodes_per_house)
+    ap.add_argument("--max-steps", type=int, default=SuiteConfig.max_steps)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    ap.add_argument("--semantics", nargs="+", default=list(SEMANTICS), choices=list(SEMANTICS))
+    ap.add_argument("--ablation", nargs="*", default=[], help="export folders: Ours-CF (detector) with each, table III")
+    ap.add_argument("--bin-value", default="expected", choices=["expected", "midpoint"])
+    ap.add_argument("--predict-every", type=int, default=1)
+    ap.add_argument("--figures", type=int, default=2, help="episodes of Ours-CF with an MP4 and a PNG strip")
+    a = ap.parse_args(argv)
+    suite = SuiteConfig(split=a.split, first_house=a.first_house, num_houses=a.houses, episodes_per_house=a.episodes_per_house,
+                        max_steps=a.max_steps, seed=a.seed)
+    nav = replace(NavigatorConfig(), bin_value=a.bin_value, predict_every_steps=a.predict_every)
+    for f in [a.export, *a.ablation]:
+        if not (Path(f) / "config.json").is_file() and (any(m.startswith("Ours") for m in a.methods) or f != a.export):
+            ap.error(f"export {f}: no config.json there (train one with `make train`, or pass --export)")
+    cfg = EvalConfig(export=a.export, out=a.out, suite=suite, methods=tuple(a.methods), semantics=tuple(a.semantics),
+                     ablation=tuple(a.ablation), workers=a.workers, figures=a.figures, navigator=nav)
+    res = evaluate(cfg)
+    print((Path(a.out) / "report.md").read_text())
+    print(f"[eval] {len(res['records'])} runs in {res['wall_s'] / 60:.1f} min -> {a.out}/report.md")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,100 @@
+"""Mid-term goal selection from a distance map (DESIGN.md section 3), as pure functions.
+
+Every array is in one frame (the navigator uses the global map): `value_m` is the
+predicted (or true) distance to the goal category per cell, `far` marks cells in the last,
+open bin, `candidates` are the cells a goal may be put on (B_exp, not an obstacle,
+reachable, not already visited as a goal), `reach_m` is the planner's distance from the
+agent (inf where unreachable).
+
+- PP, path planning:   argmin over candidates of reach_m + value_m
+- CF, closest first:   argmin of value_m, ties (within `TIE_M`) broken by reach_m
+- DEF, door exploring first: CF restricted to B_d, the candidates inside the sector of
+  `sector_deg` ahead of the agent, when the door probability is >= the threshold and B_d
+  is not empty; CF otherwise
+- every strategy returns None when there is no candidate or every candidate is far: the
+  caller then explores randomly
+
+Hysteresis: a previous goal that is still a candidate is kept while its score is within
+`keep_margin_m` of the best one, so that the agent does not swing between two almost equal
+goals (each switch costs a new planner field and a turn).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+STRATEGIES = ("pp", "cf", "def")
+TIE_M = 1e-3
+
+
+@dataclass(frozen=True)
+class GoalChoice:
+    rc: tuple[int, int]
+    score_m: float
+    restricted_to_doors: bool = False  # DEF chose inside the sector
+
+
+def sector_mask(shape: tuple[int, int], agent_rc, heading_deg: float, sector_deg: float) -> np.ndarray:
+    """Cells whose centre lies within sector_deg / 2 of the heading, seen from the agent.
+    Rows grow with +y, the heading is counter-clockwise from +col (+x)."""
+    rows = np.arange(shape[0], dtype=np.float32)[:, None] + 0.5 - float(agent_rc[0])
+    cols = np.arange(shape[1], dtype=np.float32)[None, :] + 0.5 - float(agent_rc[1])
+    ang = np.degrees(np.arctan2(rows, cols))
+    diff = (ang - heading_deg + 180.0) % 360.0 - 180.0
+    return np.abs(diff) <= sector_deg / 2.0
+
+
+def _argmin(score: np.ndarray, tie: np.ndarray | None, cand: np.ndarray) -> tuple[tuple[int, int], float]:
+    s = np.where(cand, score, np.inf)
+    best = float(s.min())
+    if tie is not None:
+        near = cand & (s <= best + TIE_M)
+        i = int(np.argmin(np.where(near, tie, np.inf)))
+    else:
+        i = int(np.argmin(s))
+    r, c = divmod(i, score.shape[1])
+    return (r, c), best
+
+
+def select_goal(
+    strategy: str,
+    value_m: np.ndarray,
+    far: np.ndarray,
+    candidates: np.ndarray,
+    reach_m: np.ndarray,
+    agent_rc=None,
+    heading_deg: float = 0.0,
+    door_prob: float = 0.0,
+    sector_deg: float = 120.0,
+    door_threshold: float = 0.5,
+    previous_rc: tuple[int, int] | None = None,
+    keep_margin_m: float = 0.0,
+) -> GoalChoice | None:
+    if strategy not in STRATEGIES:
+        raise ValueError(f"unknown strategy {strategy!r}; expected one of {STRATEGIES}")
+    shapes = {a.shape for a in (value_m, far, candidates, reach_m)}
+    if len(shapes) != 1:
+        raise ValueError(f"value_m, far, candidates and reach_m differ in shape: {sorted(shapes)}")
+    cand = candidates & np.isfinite(reach_m) & np.isfinite(value_m)
+    if not cand.any() or far[cand].all():
+        return None
+    restricted = False
+    if strategy == "def" and door_prob >= door_threshold:
+        if agent_rc is None:
+            raise ValueError("DEF needs the agent's cell")
+        b_d = cand & sector_mask(cand.shape, agent_rc, heading_deg, sector_deg)
+        if b_d.any():
+            cand, restricted = b_d, True
+    if strategy == "pp":
+        score, tie = reach_m + value_m, None
+    else:
+        score, tie = value_m, reach_m
+    rc, best = _argmin(score, tie, cand)
+    if previous_rc is not None and cand[previous_rc]:
+        prev = float(score[previous_rc])
+        if math.isfinite(prev) and prev <= best + keep_margin_m:
+            return GoalChoice(tuple(previous_rc), prev, restricted)
+    return GoalChoice(rc, best, restricted)

@@ -1,0 +1,195 @@
+"""The evaluation suite: episode lists (navigator/episodes.py) and `make eval` end to end
+(navigator/evaluate.py) on one test house with a tiny untrained export."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from datagen.categories import TARGET_CATEGORIES, target_index
+from datagen.houses import SPLIT_SEEDS, house_seed
+from navigator.episodes import (
+    EpisodeSpec,
+    SuiteConfig,
+    house_episodes,
+    load_episodes,
+    load_house,
+    make_episodes,
+    save_episodes,
+)
+from navigator.evaluate import evaluate, main
+from navigator.runner import EvalConfig
+
+PARTITION = (1.0, 2.0, 4.0, 8.0, math.inf)
+
+
+@pytest.fixture(scope="session")
+def tiny_export_eval(tmp_path_factory):
+    import torch
+
+    from model.export import ExportConfig, save_export
+    from model.network import DistanceUNet, UNetConfig
+
+    torch.manual_seed(0)
+    net = DistanceUNet(UNetConfig(width=4))
+    folder = tmp_path_factory.mktemp("export_eval") / "tiny"
+    save_export(net.eval(), folder, ExportConfig(network=net.config, partition_m=PARTITION))
+    return folder
+
+
+# -- episodes ------------------------------------------------------------------------------
+SUITE = SuiteConfig(num_houses=2, episodes_per_house=4, seed=3)
+
+
+@pytest.fixture(scope="module")
+def suite_episodes():
+    return make_episodes(SUITE)
+
+
+def test_make_episodes_is_deterministic_and_seeded(suite_episodes):
+    assert len(suite_episodes) == SUITE.num_houses * SUITE.episodes_per_house
+    assert make_episodes(SUITE) == suite_episodes
+    other = make_episodes(SuiteConfig(num_houses=2, episodes_per_house=4, seed=4))
+    assert [e.start for e in other] != [e.start for e in suite_episodes]
+    assert [e.episode_id for e in suite_episodes] == list(range(len(suite_episodes)))
+
+
+def test_episodes_are_in_test_houses(suite_episodes):
+    lo, hi = SPLIT_SEEDS["test"]
+    assert all(lo <= e.house_seed < hi for e in suite_episodes)
+    assert sorted({e.house_seed for e in suite_episodes}) == [lo, lo + 1]
+    eps = make_episodes(SuiteConfig(first_house=5, num_houses=1, episodes_per_house=1))
+    assert [e.house_seed for e in eps] == [lo + 5]
+    val = make_episodes(SuiteConfig(split="val", num_houses=1, episodes_per_house=1))
+    assert SPLIT_SEEDS["val"][0] <= val[0].house_seed < SPLIT_SEEDS["val"][1]
+
+
+def test_starts_are_outside_the_margin_and_geodesic_matches(suite_episodes):
+    min_d = SUITE.success_distance_m + SUITE.min_start_margin_m
+    houses = {}
+    for e in suite_episodes:
+        if e.house_seed not in houses:
+            houses[e.house_seed] = load_house(e.house_seed)
+        _, td, gt = houses[e.house_seed]
+        r, c = td.grid.cell_index(np.array(e.start[:2]))
+        assert td.traversable[r, c]
+        d = float(gt[target_index(e.goal), r, c])
+        assert math.isfinite(d) and d >= min_d
+        assert e.geodesic_m == pytest.approx(d - SUITE.success_distance_m, abs=1e-6)
+        assert 0.0 <= e.start[2] < 360.0
+
+
+def test_goals_cycle_through_categories(suite_episodes):
+    min_d = SUITE.success_distance_m + SUITE.min_start_margin_m
+    nxt, expected = 0, []
+    for i in range(SUITE.num_houses):
+        _, td, gt = load_house(house_seed("test", i))
+        present = [t for t in range(6) if (np.isfinite(gt[t][td.traversable]) & (gt[t][td.traversable] >= min_d)).any()]
+        assert len(present) >= 3
+        for _ in range(SUITE.episodes_per_house):
+            t = next((nxt + j) % 6 for j in range(6) if (nxt + j) % 6 in present)
+            expected.append(TARGET_CATEGORIES[t])
+            nxt = (t + 1) % 6
+    assert [e.goal for e in suite_episodes] == expected
+    assert len({e.goal for e in suite_episodes}) >= 4  # the cycle spreads the goals
+    # house_episodes continues the cycle where it is told to
+    _, td, gt = load_house(house_seed("test", 0))
+    eps, after = house_episodes(SuiteConfig(num_houses=1, episodes_per_house=1), 0, td, gt, 1)
+    assert target_index(eps[0].goal) >= 1 and after == (target_index(eps[0].goal) + 1) % 6
+
+
+def test_episodes_round_trip(tmp_path, suite_episodes):
+    path = save_episodes(tmp_path / "sub" / "episodes.json", SUITE, suite_episodes)
+    cfg, eps = load_episodes(path)
+    assert cfg == SUITE and eps == suite_episodes
+    assert all(isinstance(e, EpisodeSpec) and isinstance(e.start, tuple) for e in eps)
+
+
+@pytest.mark.parametrize("text", ["{not json", json.dumps({"suite": {}}), json.dumps({"suite": {"split": "train"}, "episodes": []}),
+                                  json.dumps({"suite": {}, "episodes": [{"episode_id": 0}]})])
+def test_corrupted_episode_file(tmp_path, text):
+    path = tmp_path / "episodes.json"
+    path.write_text(text)
+    with pytest.raises(ValueError) as e:
+        load_episodes(path)
+    assert str(path) in str(e.value)
+    with pytest.raises(ValueError, match="missing"):
+        load_episodes(tmp_path / "missing.json")
+
+
+def test_suite_config_validation():
+    with pytest.raises(ValueError, match="train"):
+        SuiteConfig(split="train")
+    with pytest.raises(ValueError, match="'nope'"):
+        SuiteConfig(split="nope")
+    for bad in ({"num_houses": 0}, {"episodes_per_house": 0}, {"success_distance_m": 0.0}, {"max_steps": 0}):
+        with pytest.raises(ValueError):
+            SuiteConfig(**bad)
+
+
+# -- evaluate end to end -------------------------------------------------------------------
+def eval_config(export, out, workers):
+    return EvalConfig(
+        export=str(export), out=str(out), suite=SuiteConfig(num_houses=1, episodes_per_house=2, max_steps=25),
+        methods=("RandomExp", "Ours-CF"), semantics=("detector",), workers=workers, figures=1,
+    )
+
+
+@pytest.fixture(scope="module")
+def eval_runs(tiny_export_eval, tmp_path_factory):
+    root = tmp_path_factory.mktemp("eval")
+    out = {}
+    for workers in (1, 2):
+        cfg = eval_config(tiny_export_eval, root / f"w{workers}", workers)
+        out[workers] = (cfg, evaluate(cfg, progress=False))
+    return out
+
+
+def test_evaluate_writes_report_results_and_figures(eval_runs):
+    cfg, res = eval_runs[1]
+    out = Path(cfg.out)
+    md = (out / "report.md").read_text()
+    rows = [line for line in md.splitlines() if line.startswith("|")]
+    assert any("RandomExp" in r for r in rows) and any("Ours-CF" in r for r in rows)
+    assert "## Paired differences" in md
+    assert "Ours-CF" in md.split("## Paired differences")[1].split("##")[0]
+    data = json.loads((out / "results.json").read_text())
+    recs = data["records"]
+    assert sorted((r["method"], r["episode_id"]) for r in recs) == [(m, e) for m in ("Ours-CF", "RandomExp") for e in (0, 1)]
+    for r in recs:
+        assert r["semantics"] == "detector" and r["house_seed"] == SPLIT_SEEDS["test"][0]
+        assert 1 <= r["steps"] <= 25 and 0.0 <= r["spl"] <= 1.0
+        assert r["success"] or r["spl"] == 0.0
+    assert len(res["records"]) == 4
+    cfg_eps, eps = load_episodes(out / "episodes.json")
+    assert cfg_eps == cfg.suite and len(eps) == 2
+    stem = f"Ours-CF_ep000_{eps[0].goal.replace(' ', '-')}"
+    figs = out / "figures"
+    assert (figs / f"{stem}.mp4").stat().st_size > 0 and (figs / f"{stem}.png").stat().st_size > 0
+    assert sorted(p.name for p in figs.iterdir()) == [f"{stem}.mp4", f"{stem}.png"]  # figures=1: one episode
+    assert "Distance prediction during navigation (table I)" in md
+
+
+def test_evaluate_is_independent_of_worker_count(eval_runs):
+    def strip(recs):
+        return [{k: v for k, v in r.items() if k != "seconds"} for r in recs]
+
+    (c1, r1), (c2, r2) = eval_runs[1], eval_runs[2]
+    j1 = json.loads((Path(c1.out) / "results.json").read_text())["records"]
+    j2 = json.loads((Path(c2.out) / "results.json").read_text())["records"]
+    assert len(j1) == 4 and strip(j1) == strip(j2)
+    assert strip(r1["records"]) == strip(r2["records"])
+
+
+def test_main_rejects_missing_export(tmp_path, capsys):
+    missing = tmp_path / "no_export"
+    with pytest.raises(SystemExit) as e:
+        main(["--export", str(missing), "--out", str(tmp_path / "out"), "--houses", "1", "--methods", "Ours-CF"])
+    assert e.value.code != 0
+    err = capsys.readouterr().err
+    assert str(missing) in err and "config.json" in err
+    assert not (tmp_path / "out").exists()
