@@ -26,6 +26,7 @@ class DistanceDataModule(L.LightningDataModule):
         frontier_radius_m: float = 1.0,
         shards_in_buffer: int = 2,
         pin_memory: bool = True,
+        shuffle_seed: int | None = None,
     ):
         super().__init__()
         if not stores:
@@ -48,9 +49,12 @@ class DistanceDataModule(L.LightningDataModule):
         train, val = split_by_house(keys, house, hp.val_fraction, hp.seed)
         if not train:
             raise ValueError(f"no training shards in {hp.stores} after holding out {hp.val_fraction:.0%} of the houses")
-        common = dict(frontier_radius_m=hp.frontier_radius_m, seed=hp.seed, shards_in_buffer=hp.shards_in_buffer)
-        self.train_set = ShardSamples(hp.stores, train, shuffle=True, augment=hp.augment, **common)
-        self.val_set = ShardSamples(hp.stores, val, shuffle=False, augment=False, **common)
+        common = dict(frontier_radius_m=hp.frontier_radius_m, shards_in_buffer=hp.shards_in_buffer)
+        # shuffle_seed re-draws the order of the training shards without touching the split
+        # (e.g. to continue a run that stopped mid-epoch on shards it has not seen yet)
+        order_seed = hp.seed if hp.shuffle_seed is None else hp.shuffle_seed
+        self.train_set = ShardSamples(hp.stores, train, shuffle=True, augment=hp.augment, seed=order_seed, **common)
+        self.val_set = ShardSamples(hp.stores, val, shuffle=False, augment=False, seed=hp.seed, **common)
 
     def _loader(self, ds: ShardSamples) -> DataLoader:
         hp = self.hparams

@@ -3,6 +3,7 @@
     python -m navigator.evaluate --export data/exports/default --out data/eval/default
         [--houses 12] [--episodes-per-house 3] [--workers 2] [--methods Ours-CF FrontierExp]
         [--semantics detector gt] [--ablation data/ablate/*/export] [--figures 2]
+        [--backend ray --address auto]                      # one task per house on a Ray cluster
 
 What runs is in navigator/runner.py (methods, success, SPL), the episodes in
 navigator/episodes.py. Houses are spread over spawned processes (one torch thread each).
@@ -89,7 +90,11 @@ def timing_ms(timing_s: dict[str, float], label: str) -> dict[str, float]:
     return out
 
 
-def evaluate(cfg: EvalConfig, progress: bool = True) -> dict:
+def evaluate(cfg: EvalConfig, progress: bool = True, backend: str = "local", address: str | None = None) -> dict:
+    """Run the suite: houses over `cfg.workers` local processes, or over a Ray cluster
+    (backend "ray", `address` "auto" or host:port; one task per house)."""
+    if backend not in ("local", "ray"):
+        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
     out = Path(cfg.out)
     exports = _check_exports(cfg)
     t0 = time.perf_counter()
@@ -103,10 +108,19 @@ def evaluate(cfg: EvalConfig, progress: bool = True) -> dict:
     fig = _figure_ids(episodes, cfg.figures)
     parts: list[Runs] = []
     bar = tqdm(total=len(episodes), desc="episodes (all methods)", unit="ep", disable=not progress)
-    if cfg.workers == 1:
-        from navigator.runner import _init_worker as init
+    if backend == "ray":
+        import ray
 
-        init()
+        if not ray.is_initialized():
+            ray.init(address=address, num_cpus=None if address else cfg.workers, include_dashboard=False, log_to_driver=False)
+        task = ray.remote(num_cpus=1)(_ray_house)
+        pending = {task.remote(cfg, seed, eps, fig): len(eps) for seed, eps in by_house.items()}
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            parts.append(ray.get(ready[0]))
+            bar.update(pending.pop(ready[0]))
+    elif cfg.workers == 1:
+        _init_worker()
         for seed, eps in by_house.items():
             parts.append(run_house(cfg, seed, eps, fig))
             bar.update(len(eps))
@@ -120,6 +134,11 @@ def evaluate(cfg: EvalConfig, progress: bool = True) -> dict:
     wall_s = time.perf_counter() - t0
     runs = _merge(parts)
     return report(cfg, runs, episodes, exports, wall_s)
+
+
+def _ray_house(cfg: EvalConfig, seed: int, eps: list[EpisodeSpec], fig: tuple[int, ...]) -> Runs:
+    _init_worker()
+    return run_house(cfg, seed, eps, fig)
 
 
 def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: dict, wall_s: float) -> dict:
@@ -206,6 +225,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--max-steps", type=int, default=SuiteConfig.max_steps)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--backend", default="local", choices=["local", "ray"])
+    ap.add_argument("--address", default=None, help="Ray cluster address (with --backend ray), e.g. auto")
     ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
     ap.add_argument("--semantics", nargs="+", default=list(SEMANTICS), choices=list(SEMANTICS))
     ap.add_argument("--ablation", nargs="*", default=[], help="export folders: Ours-CF (detector) with each, table III")
@@ -221,7 +242,7 @@ def main(argv: list[str] | None = None) -> None:
             ap.error(f"export {f}: no config.json there (train one with `make train`, or pass --export)")
     cfg = EvalConfig(export=a.export, out=a.out, suite=suite, methods=tuple(a.methods), semantics=tuple(a.semantics),
                      ablation=tuple(a.ablation), workers=a.workers, figures=a.figures, navigator=nav)
-    res = evaluate(cfg)
+    res = evaluate(cfg, backend=a.backend, address=a.address)
     print((Path(a.out) / "report.md").read_text())
     print(f"[eval] {len(res['records'])} runs in {res['wall_s'] / 60:.1f} min -> {a.out}/report.md")
 

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 import math
 from pathlib import Path
 
@@ -183,6 +184,21 @@ def test_evaluate_is_independent_of_worker_count(eval_runs):
     j2 = json.loads((Path(c2.out) / "results.json").read_text())["records"]
     assert len(j1) == 4 and strip(j1) == strip(j2)
     assert strip(r1["records"]) == strip(r2["records"])
+
+
+def test_ray_backend_gives_the_same_records(eval_runs, tmp_path):
+    import ray  # installed with the [ray] extra, which `make test` installs
+
+    c1, _ = eval_runs[1]
+    cfg = replace(c1, out=str(tmp_path / "ray"), figures=0)
+    try:
+        res = evaluate(cfg, progress=False, backend="ray")
+    finally:
+        ray.shutdown()
+    strip = lambda recs: [{k: v for k, v in r.items() if k != "seconds"} for r in recs]  # noqa: E731
+    assert strip(res["records"]) == strip(eval_runs[1][1]["records"])
+    with pytest.raises(ValueError, match="backend"):
+        evaluate(cfg, progress=False, backend="slurm")
 
 
 def test_main_rejects_missing_export(tmp_path, capsys):

@@ -247,3 +247,18 @@ def test_ablate_trains_each_variant_and_tabulates_its_export_metrics(tiny_model_
     assert len(table) == 4 and table[2].startswith("| bins_1_inf | [1.0, inf] |") and "| regression | regression |" in table[3]
     with pytest.raises(SystemExit):
         ablate_main(["--out", str(out), "--variants", "bins_3_inf"])
+
+
+def test_shuffle_seed_redraws_the_order_but_keeps_the_split(tiny_model_store):
+    def sets(**kw):
+        dm = DistanceDataModule(stores=[str(tiny_model_store)], num_workers=0, val_fraction=0.5, **kw)
+        dm.setup("fit")
+        return dm.train_set, dm.val_set
+
+    t0, v0 = sets()
+    t1, v1 = sets(shuffle_seed=1)
+    assert sorted(t0.shards) == sorted(t1.shards) and v0.shards == v1.shards  # same houses on each side
+    orders0 = [t0.my_shards(e) for e in range(6)]
+    orders1 = [t1.my_shards(e) for e in range(6)]
+    assert orders0 != orders1  # 2 shards: some epoch's order differs
+    assert orders0 == [sets()[0].my_shards(e) for e in range(6)]  # and the default is reproducible
