@@ -61,7 +61,7 @@ class NavigatorConfig:
     frontier_radius_m: float = 1.0  # B_exp
     door_sector_deg: float = 120.0
     door_threshold: float = 0.5
-    goal_keep_margin_m: float = 0.25  # hysteresis of the mid-term goal
+    goal_keep_margin_m: float = 1.0  # hysteresis of the mid-term goal (README: 0.25 m is worse)
     goal_done_radius_m: float = 0.75  # a reached or failed mid-term goal rules out this disk
     # Goal cells are trusted when seen as the goal category in >= target_min_votes frames
     # and in >= target_min_vote_fraction of the frames whose band points fell on them (a
@@ -270,6 +270,15 @@ class Navigator:
         n = m.shape[-1]
         m[2:] &= self.trusted(self.votes[:, r0 : r0 + n, c0 : c0 + n], self.band_votes[r0 : r0 + n, c0 : c0 + n])
         return m
+
+    def goal_distance_local(self) -> np.ndarray | None:
+        """The latest distance map of the goal category (metres) under the current local
+        window, inf where it has no prediction; None before the first prediction."""
+        if self.prediction is None:
+            return None
+        r0, c0 = self.mapper.local_origin_rc
+        n = self.config.mapper.local_size_cells
+        return self._value[r0 : r0 + n, c0 : c0 + n].copy()
 
     def target_mask(self) -> np.ndarray:
         """The trusted goal-category cells (see NavigatorConfig), minus unreachable ones."""

@@ -150,9 +150,7 @@ def _frame(nav: Navigator, obs, spec: EpisodeSpec, trail: list):
     n = nav.mapper.config.local_size_cells
     if goal is not None and not (0 <= goal[0] < n and 0 <= goal[1] < n):
         goal = None
-    dist = None
-    if nav.prediction is not None:
-        dist = nav._value[r0 : r0 + n, c0 : c0 + n].copy()
+    dist = nav.goal_distance_local()
     return StepFrame(
         step=nav.step, rgb=obs.rgb, local_map=nav.mapper.local_map.copy(), agent_rc=(float(rc[0]), float(rc[1])),
         heading_deg=obs.pose.heading_deg, path_rc=path, goal_rc=goal, target_mapped=nav.mode in ("target", "stop"),
