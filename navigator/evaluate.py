@@ -3,6 +3,7 @@
     python -m navigator.evaluate --export data/exports/default --out data/eval/default
         [--houses 12] [--episodes-per-house 3] [--workers 2] [--methods Ours-CF FrontierExp]
         [--semantics detector gt] [--ablation data/ablate/*/export] [--figures 2]
+        [--figure-episodes 7 --figure-methods Ours-CF Oracle]   # figures of a chosen episode
         [--backend ray --address auto]                      # one task per house on a Ray cluster
 
 What runs is in navigator/runner.py (methods, success, SPL), the episodes in
@@ -105,7 +106,10 @@ def evaluate(cfg: EvalConfig, progress: bool = True, backend: str = "local", add
     by_house: dict[int, list[EpisodeSpec]] = defaultdict(list)
     for e in episodes:
         by_house[e.house_seed].append(e)
-    fig = _figure_ids(episodes, cfg.figures)
+    fig = tuple(cfg.figure_episodes) or _figure_ids(episodes, cfg.figures)
+    unknown = sorted(set(fig) - {e.episode_id for e in episodes})
+    if unknown:
+        raise ValueError(f"figure episodes {unknown} are not in the suite (ids 0..{len(episodes) - 1}, see {out / 'episodes.json'})")
     parts: list[Runs] = []
     bar = tqdm(total=len(episodes), desc="episodes (all methods)", unit="ep", disable=not progress)
     if backend == "ray":
@@ -196,7 +200,7 @@ def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: di
             + timing_markdown({k: v for k, v in tm.items() if not k.startswith("simulator")})
             + f"\nRendering, detector and bookkeeping of the evaluator add {tm['simulator + evaluator']:.1f} ms per step.\n"
         )
-    figs = sorted((Path(cfg.out) / "figures").glob("*.mp4")) if cfg.figures else []
+    figs = sorted((Path(cfg.out) / "figures").glob("*.mp4")) if (cfg.figures or cfg.figure_episodes) else []
     if figs:
         sections["Figures"] = "\n".join(f"- `figures/{p.name}` and `figures/{p.stem}.png`" for p in figs)
     title = "ObjectNav evaluation"
@@ -232,7 +236,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--ablation", nargs="*", default=[], help="export folders: Ours-CF (detector) with each, table III")
     ap.add_argument("--bin-value", default="expected", choices=["expected", "midpoint"])
     ap.add_argument("--predict-every", type=int, default=1)
-    ap.add_argument("--figures", type=int, default=2, help="episodes of Ours-CF with an MP4 and a PNG strip")
+    ap.add_argument("--figures", type=int, default=2, help="episodes (first of the first houses) with an MP4 and a PNG strip")
+    ap.add_argument("--figure-episodes", type=int, nargs="*", default=[], help="these episode ids instead (episodes.json)")
+    ap.add_argument("--figure-methods", nargs="+", default=["Ours-CF"], help="row labels that get figures, e.g. Ours-CF Oracle-GT")
     a = ap.parse_args(argv)
     suite = SuiteConfig(split=a.split, first_house=a.first_house, num_houses=a.houses, episodes_per_house=a.episodes_per_house,
                         max_steps=a.max_steps, seed=a.seed)
@@ -241,7 +247,8 @@ def main(argv: list[str] | None = None) -> None:
         if not (Path(f) / "config.json").is_file() and (any(m.startswith("Ours") for m in a.methods) or f != a.export):
             ap.error(f"export {f}: no config.json there (train one with `make train`, or pass --export)")
     cfg = EvalConfig(export=a.export, out=a.out, suite=suite, methods=tuple(a.methods), semantics=tuple(a.semantics),
-                     ablation=tuple(a.ablation), workers=a.workers, figures=a.figures, navigator=nav)
+                     ablation=tuple(a.ablation), workers=a.workers, figures=a.figures, navigator=nav,
+                     figure_episodes=tuple(a.figure_episodes), figure_methods=tuple(a.figure_methods))
     res = evaluate(cfg, backend=a.backend, address=a.address)
     print((Path(a.out) / "report.md").read_text())
     print(f"[eval] {len(res['records'])} runs in {res['wall_s'] / 60:.1f} min -> {a.out}/report.md")

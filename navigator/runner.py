@@ -53,7 +53,9 @@ class EvalConfig:
     ablation: tuple[str, ...] = ()  # export folders: Ours-CF (detector) per export, table III
     workers: int = 2
     confusion_every_steps: int = 10  # table I: the prediction on B_exp against the GT
-    figures: int = 2  # episodes with an MP4 + strip (the first ones of Ours-CF)
+    figures: int = 2  # episodes with an MP4 + strip: the first episode of the first houses ...
+    figure_episodes: tuple[int, ...] = ()  # ... or these episode ids
+    figure_methods: tuple[str, ...] = ("Ours-CF",)  # row labels that get figures
     navigator: NavigatorConfig = field(default_factory=NavigatorConfig)
 
     def __post_init__(self) -> None:
@@ -201,7 +203,7 @@ def run_house(cfg: EvalConfig, house_seed: int, episodes: list[EpisodeSpec], fig
             nav = Navigator(ncfg)
         conf_key = export if export is not None and sem == "detector" else None
         for spec in episodes:
-            figure = label == "Ours-CF" and spec.episode_id in figure_ids
+            figure = label in cfg.figure_methods and spec.episode_id in figure_ids
             rng = np.random.default_rng(episode_seed(spec, label))
             sim = Simulator(scene, td, SimConfig(semantic_mode=sem, render_rgb=figure), rng=rng)
             conf = None
