@@ -209,3 +209,10 @@ def test_main_rejects_missing_export(tmp_path, capsys):
     err = capsys.readouterr().err
     assert str(missing) in err and "config.json" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_unknown_figure_episode_is_refused_before_any_run(tiny_export_eval, tmp_path):
+    cfg = replace(eval_config(tiny_export_eval, tmp_path / "figs", 1), figure_episodes=(99,))
+    with pytest.raises(ValueError, match=r"figure episodes \[99\]"):
+        evaluate(cfg, progress=False)
+    assert not (tmp_path / "figs" / "results.json").exists()
