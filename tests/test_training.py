@@ -262,3 +262,19 @@ def test_shuffle_seed_redraws_the_order_but_keeps_the_split(tiny_model_store):
     orders1 = [t1.my_shards(e) for e in range(6)]
     assert orders0 != orders1  # 2 shards: some epoch's order differs
     assert orders0 == [sets()[0].my_shards(e) for e in range(6)]  # and the default is reproducible
+
+
+def test_export_ckpt_exports_a_checkpoint_with_fresh_validation_metrics(tiny_model_store, tmp_path):
+    from model.export_ckpt import export_checkpoint
+
+    cli = main(args=fit_args(tiny_model_store, tmp_path, "--trainer.max_epochs=1"))
+    ckpt = Path(cli.trainer.checkpoint_callback.best_model_path or cli.trainer.checkpoint_callback.last_model_path)
+    assert ckpt.is_file()
+    net, cfg = load_export(export_checkpoint(ckpt, tmp_path / "exp", limit_val_batches=1, precision="32-true"))
+    state = torch.load(ckpt, map_location="cpu", weights_only=False)["state_dict"]
+    for k, v in net.state_dict().items():
+        assert torch.equal(v, state[f"net.{k}"]), k
+    assert cfg.provenance["global_step"] == 2 and cfg.provenance["checkpoint"] == str(ckpt)
+    assert math.isfinite(cfg.provenance["metrics"]["val_loss"])
+    with pytest.raises(FileNotFoundError, match="no.ckpt"):
+        export_checkpoint(tmp_path / "no.ckpt", tmp_path / "exp2")
