@@ -17,7 +17,7 @@ DATA_OUT    ?= data/datasets/default
 .PHONY: help install demo draw stats bench bench-world bench-data bench-train bench-nav data data-paper inspect train ablate eval eval-ablation test clean-venv
 
 help:
-	@echo "make demo        the whole pipeline, small (about 15 min on 2 cores): houses drawn, data, training, evaluation, report"
+	@echo "make demo        the whole pipeline, small (6 min on 2 cores once installed): houses drawn, data, training, evaluation, report"
 	@echo "make draw        draw one house (SPLIT=, INDEX=, TARGET=) to $(OUT)/"
 	@echo "make stats       co-occurrence statistics over 200 procedural houses"
 	@echo "make data        the default training dataset -> $(DATA_OUT) (WORKERS=$(WORKERS))"

@@ -165,9 +165,12 @@ _MODELS: dict[str, ModelDistance] = {}
 
 
 def _init_worker() -> None:
+    """One core per worker process: torch and OpenCV would each start a thread per core."""
+    import cv2
     import torch
 
-    torch.set_num_threads(1)  # one process per core
+    torch.set_num_threads(1)
+    cv2.setNumThreads(1)
 
 
 def _model(export: str, bin_value: str) -> ModelDistance:
