@@ -235,11 +235,11 @@ class Navigator:
         self.prediction = self.distance.predict(self.model_input(), self.mapper.local_grid)
         self.prediction_origin_rc = r0, c0 = self.mapper.local_origin_rc
         t = target_index(self.goal_category)
-        n = self.prediction.value_m.shape[-1]
+        n = self.mapper.config.local_size_cells
         self._value.fill(np.inf)
         self._far.fill(True)
-        self._value[r0 : r0 + n, c0 : c0 + n] = self.prediction.value_m[t]
-        self._far[r0 : r0 + n, c0 : c0 + n] = self.prediction.far[t]
+        self._value[r0 : r0 + n, c0 : c0 + n] = self.prediction.target_value_m(t)
+        self._far[r0 : r0 + n, c0 : c0 + n] = self.prediction.target_far(t)
 
     def _vote(self, labels: np.ndarray) -> None:
         """Count, per cell, the frames whose band points fell on it, and per category the

@@ -20,7 +20,6 @@ fall back to random exploration.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
@@ -35,12 +34,57 @@ from datagen.topdown import GridSpec
 BIN_VALUES = ("expected", "midpoint")
 
 
-@dataclass
 class Prediction:
-    value_m: np.ndarray  # (n_T, S, S) float32 metres (inf allowed)
-    bins: np.ndarray  # (n_T, S, S) int8: the most likely bin (partition below)
-    far: np.ndarray  # (n_T, S, S) bool: in the last (open) bin
-    partition_m: tuple[float, ...]
+    """One distance prediction of the local map: `value_m` (n_T, S, S) float32 metres (inf
+    allowed), `bins` (n_T, S, S) int8 the most likely bin, `far` (n_T, S, S) bool in the
+    last (open) bin, for `partition_m`. A bin model's prediction keeps its logits and makes
+    each field on first use, so a caller that needs one target (`target_value_m`,
+    `target_far`) does not pay for all six (about 7 ms per step on 2 CPU cores)."""
+
+    def __init__(self, partition_m: tuple[float, ...], value_m: np.ndarray | None = None, bins: np.ndarray | None = None,
+                 far: np.ndarray | None = None, logits: torch.Tensor | None = None, mids: torch.Tensor | None = None,
+                 bin_value: str = "expected"):
+        if logits is None and (value_m is None or bins is None or far is None):
+            raise ValueError("a Prediction needs either logits or value_m, bins and far")
+        self.partition_m = partition_m
+        self._value, self._bins, self._far = value_m, bins, far
+        self._logits, self._mids, self._bin_value = logits, mids, bin_value
+        self._last = len(partition_m) - 1
+
+    def _value_of(self, logits: torch.Tensor) -> np.ndarray:
+        """Metres from (..., n_b, S, S) logits."""
+        mids = self._mids.view(-1, 1, 1)
+        if self._bin_value == "expected":
+            v = (torch.softmax(logits, dim=-3) * mids).sum(dim=-3)
+        else:
+            v = mids[:, 0, 0][logits.argmax(dim=-3)]
+        return v.numpy().astype(np.float32, copy=False)
+
+    @property
+    def value_m(self) -> np.ndarray:
+        if self._value is None:
+            self._value = self._value_of(self._logits)
+        return self._value
+
+    @property
+    def bins(self) -> np.ndarray:
+        if self._bins is None:
+            self._bins = self._logits.argmax(dim=1).numpy().astype(np.int8)
+        return self._bins
+
+    @property
+    def far(self) -> np.ndarray:
+        if self._far is None:
+            self._far = self.bins == self._last
+        return self._far
+
+    def target_value_m(self, t: int) -> np.ndarray:
+        return self._value[t] if self._value is not None else self._value_of(self._logits[t])
+
+    def target_far(self, t: int) -> np.ndarray:
+        if self._far is not None or self._bins is not None:
+            return self.far[t]
+        return (self._logits[t].argmax(dim=0) == self._last).numpy()
 
 
 class DistanceSource(Protocol):
@@ -97,15 +141,8 @@ class ModelDistance:
             value = out.numpy()
             bins = distance_to_bins(value, self.partition_m).astype(np.int8)
             far = value >= self.partition_m[-2]
-            return Prediction(value.astype(np.float32), bins, far, self.partition_m)
-        bins_t = out.argmax(dim=1)
-        if self.bin_value == "expected":
-            value = (torch.softmax(out, dim=1) * self._mids).sum(dim=1)
-        else:
-            value = self._mids[0, :, 0, 0][bins_t]
-        last = len(self.partition_m) - 1
-        bins = bins_t.numpy().astype(np.int8)
-        return Prediction(value.numpy().astype(np.float32), bins, bins == last, self.partition_m)
+            return Prediction(self.partition_m, value.astype(np.float32), bins, far)
+        return Prediction(self.partition_m, logits=out, mids=self._mids, bin_value=self.bin_value)
 
 
 class OracleDistance:
@@ -129,4 +166,4 @@ class OracleDistance:
     def predict(self, local_map: np.ndarray, local_grid: GridSpec) -> Prediction:
         value = self.crop(local_grid)
         bins = distance_to_bins(value, self.partition_m).astype(np.int8)
-        return Prediction(value, bins, bins == len(self.partition_m) - 1, self.partition_m)
+        return Prediction(self.partition_m, value, bins, bins == len(self.partition_m) - 1)
