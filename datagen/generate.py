@@ -195,14 +195,12 @@ def generate_shard(cfg: DataGenConfig, shard: int, mapper_cfg: MapperConfig | No
         # RandomExp's corners are those of the local window
         policy.reset((mcfg.global_size_cells, mcfg.global_size_cells), rng)
         # the local map's offset in the house grid, in whole cells (both grids are lattice-aligned)
-        dr = int(round((mapper.grid.origin_xy_m[1] - td.grid.origin_xy_m[1]) / cell))
-        dc = int(round((mapper.grid.origin_xy_m[0] - td.grid.origin_xy_m[0]) / cell))
+        dr, dc = mapper.grid.offset_in(td.grid)
         for t in range(1, cfg.steps_per_episode + 1):
             g = mapper.global_map
-            cr = mapper.grid.to_cell(np.array([obs.pose.x_m, obs.pose.y_m]))
             action = policy.act(
                 ExplorationObs(
-                    obstacle=g[0], explored=g[1], agent_rc=(float(cr[1]), float(cr[0])),
+                    obstacle=g[0], explored=g[1], agent_rc=mapper.agent_rc(obs.pose),
                     heading_deg=obs.pose.heading_deg, step=t - 1, collided=obs.collided,
                     window_origin_rc=mapper.local_origin_rc, window_size_cells=(mcfg.local_size_cells,) * 2,
                 )

@@ -88,6 +88,13 @@ class GridSpec:
         cr = np.floor(self.to_cell(xy_m)).astype(int)
         return cr[..., 1], cr[..., 0]
 
+    def offset_in(self, other: "GridSpec") -> tuple[int, int]:
+        """(rows, cols) from `other`'s origin to this grid's, in whole cells of the same
+        size (both grids lattice-aligned): cell (r, c) here is (r + rows, c + cols) there."""
+        c = self.cell_size_m
+        return (int(round((self.origin_xy_m[1] - other.origin_xy_m[1]) / c)),
+                int(round((self.origin_xy_m[0] - other.origin_xy_m[0]) / c)))
+
     def cell_center_m(self, row, col) -> np.ndarray:
         """World (x, y) of cell centres."""
         ox, oy = self.origin_xy_m

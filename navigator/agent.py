@@ -42,7 +42,7 @@ from datagen.categories import NUM_SEMANTIC, TARGET_CATEGORIES, target_index
 from navigator.actions import MOVE_FORWARD, STOP, TURN_LEFT
 from navigator.distance import BIN_VALUES, DistanceSource, ModelDistance, Prediction
 from navigator.doors import DoorClassifier
-from navigator.exploration import ExplorationObs, FrontierExp, FrontierExpConfig, RandomExp, RandomExpConfig, _stamp_disk
+from navigator.exploration import ExplorationObs, FrontierExp, FrontierExpConfig, RandomExp, RandomExpConfig, stamp_disk
 from navigator.frontier import near_frontier_mask
 from navigator.mapper import EXPLORED, OBSTACLE, MapperConfig, SemanticMapper
 from navigator.planner import FMMPlanner, PlannerConfig
@@ -205,7 +205,7 @@ class Navigator:
             moved = math.hypot(pose.x_m - self._last_pose.x_m, pose.y_m - self._last_pose.y_m)
             if moved < cfg.collision_min_move_m:
                 self.collisions += 1
-                rc = self._agent_rc(pose)
+                rc = self.mapper.agent_rc(pose)
                 for p in (self.planner, self.random.planner, self.frontier.planner):
                     p.record_collision(rc, pose.heading_deg)
         tm = self.timing_s
@@ -227,10 +227,6 @@ class Navigator:
         return action
 
     # -- internals ------------------------------------------------------------------------
-    def _agent_rc(self, pose: Pose) -> tuple[float, float]:
-        cr = self.mapper.grid.to_cell(np.array([pose.x_m, pose.y_m]))
-        return float(cr[1]), float(cr[0])
-
     def _predict(self) -> None:
         self.prediction = self.distance.predict(self.model_input(), self.mapper.local_grid)
         self.prediction_origin_rc = r0, c0 = self.mapper.local_origin_rc
@@ -245,7 +241,7 @@ class Navigator:
         """Count, per cell, the frames whose band points fell on it, and per category the
         frames that labelled it so (each frame counts once per cell; labels of pixels at a
         mask's border do not count, see NavigatorConfig)."""
-        r, c, _, pix = self.mapper.last_band
+        r, c, pix = self.mapper.last_band
         if not len(r):
             return
         inner = (cv2.erode(labels, _BOX3) == labels) & (cv2.dilate(labels, _BOX3) == labels)
@@ -296,7 +292,7 @@ class Navigator:
     def _decide(self, pose: Pose) -> int:
         g = self.mapper.global_map
         obstacle, explored = g[OBSTACLE], g[EXPLORED]
-        rc, hd = self._agent_rc(pose), pose.heading_deg
+        rc, hd = self.mapper.agent_rc(pose), pose.heading_deg
         target = self.target_mask()
         if target.any():
             res = self.planner.plan(obstacle, explored, target, rc, hd)
@@ -336,7 +332,7 @@ class Navigator:
         return TURN_LEFT
 
     def _done(self, rc: tuple[int, int]) -> None:
-        _stamp_disk(self.done, (rc[0] + 0.5, rc[1] + 0.5), self.config.goal_done_radius_m / self.config.planner.cell_size_m)
+        stamp_disk(self.done, (rc[0] + 0.5, rc[1] + 0.5), self.config.goal_done_radius_m / self.config.planner.cell_size_m)
         self.goal_rc = None
         self.planner.reset_goal()
 

@@ -35,19 +35,19 @@ BIN_VALUES = ("expected", "midpoint")
 
 
 class Prediction:
-    """One distance prediction of the local map: `value_m` (n_T, S, S) float32 metres (inf
-    allowed), `bins` (n_T, S, S) int8 the most likely bin, `far` (n_T, S, S) bool in the
-    last (open) bin, for `partition_m`. A bin model's prediction keeps its logits and makes
-    each field on first use, so a caller that needs one target (`target_value_m`,
+    """One distance prediction of the local map, for `partition_m`: `value_m` (n_T, S, S)
+    float32 metres (inf allowed), `bins` (n_T, S, S) int8 the most likely bin, `far`
+    (n_T, S, S) bool in the last (open) bin. It is made from a bin model's logits or from
+    metres (the regression model, the ground truth: the bins of the metres), and each field
+    is computed on first use, so a caller that needs one target (`target_value_m`,
     `target_far`) does not pay for all six (about 7 ms per step on 2 CPU cores)."""
 
-    def __init__(self, partition_m: tuple[float, ...], value_m: np.ndarray | None = None, bins: np.ndarray | None = None,
-                 far: np.ndarray | None = None, logits: torch.Tensor | None = None, mids: torch.Tensor | None = None,
-                 bin_value: str = "expected"):
-        if logits is None and (value_m is None or bins is None or far is None):
-            raise ValueError("a Prediction needs either logits or value_m, bins and far")
+    def __init__(self, partition_m: tuple[float, ...], value_m: np.ndarray | None = None,
+                 logits: torch.Tensor | None = None, mids: torch.Tensor | None = None, bin_value: str = "expected"):
+        if (value_m is None) == (logits is None):
+            raise ValueError("a Prediction is made from either metres (value_m) or logits")
         self.partition_m = partition_m
-        self._value, self._bins, self._far = value_m, bins, far
+        self._value, self._bins, self._far = value_m, None, None
         self._logits, self._mids, self._bin_value = logits, mids, bin_value
         self._last = len(partition_m) - 1
 
@@ -60,6 +60,11 @@ class Prediction:
             v = mids[:, 0, 0][logits.argmax(dim=-3)]
         return v.numpy().astype(np.float32, copy=False)
 
+    def _bins_of(self, t: int | slice) -> np.ndarray:
+        if self._logits is None:
+            return distance_to_bins(self._value[t], self.partition_m).astype(np.int8)
+        return self._logits[t].argmax(dim=-3).numpy().astype(np.int8)
+
     @property
     def value_m(self) -> np.ndarray:
         if self._value is None:
@@ -69,7 +74,7 @@ class Prediction:
     @property
     def bins(self) -> np.ndarray:
         if self._bins is None:
-            self._bins = self._logits.argmax(dim=1).numpy().astype(np.int8)
+            self._bins = self._bins_of(slice(None))
         return self._bins
 
     @property
@@ -82,9 +87,7 @@ class Prediction:
         return self._value[t] if self._value is not None else self._value_of(self._logits[t])
 
     def target_far(self, t: int) -> np.ndarray:
-        if self._far is not None or self._bins is not None:
-            return self.far[t]
-        return (self._logits[t].argmax(dim=0) == self._last).numpy()
+        return self.far[t] if self._far is not None else self._bins_of(t) == self._last
 
 
 class DistanceSource(Protocol):
@@ -137,11 +140,8 @@ class ModelDistance:
         if local_map.shape != (len(MAP_CHANNELS), n, n):
             raise ValueError(f"local map of shape {local_map.shape}; the export expects {(len(MAP_CHANNELS), n, n)}")
         out = self.raw(local_map)
-        if self.regression:
-            value = out.numpy()
-            bins = distance_to_bins(value, self.partition_m).astype(np.int8)
-            far = value >= self.partition_m[-2]
-            return Prediction(self.partition_m, value.astype(np.float32), bins, far)
+        if self.regression:  # far: at or beyond the last finite edge (8 m), i.e. the last bin
+            return Prediction(self.partition_m, out.numpy().astype(np.float32))
         return Prediction(self.partition_m, logits=out, mids=self._mids, bin_value=self.bin_value)
 
 
@@ -159,11 +159,7 @@ class OracleDistance:
         c = self.grid.cell_size_m
         if not math.isclose(local_grid.cell_size_m, c):
             raise ValueError(f"local grid cell {local_grid.cell_size_m} m differs from the GT's {c} m")
-        dr = int(round((local_grid.origin_xy_m[1] - self.grid.origin_xy_m[1]) / c))
-        dc = int(round((local_grid.origin_xy_m[0] - self.grid.origin_xy_m[0]) / c))
-        return crop_gt(self.gt_m, (dr, dc), self.local_size_cells)
+        return crop_gt(self.gt_m, local_grid.offset_in(self.grid), self.local_size_cells)
 
     def predict(self, local_map: np.ndarray, local_grid: GridSpec) -> Prediction:
-        value = self.crop(local_grid)
-        bins = distance_to_bins(value, self.partition_m).astype(np.int8)
-        return Prediction(self.partition_m, value, bins, bins == len(self.partition_m) - 1)
+        return Prediction(self.partition_m, self.crop(local_grid))

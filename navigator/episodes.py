@@ -81,8 +81,9 @@ def house_episodes(cfg: SuiteConfig, index: int, td: TopDownMaps, gt: np.ndarray
     if not usable:
         return out, next_goal
     for k in range(cfg.episodes_per_house):
-        t = next(((next_goal + j) % len(TARGET_CATEGORIES)) for j in range(len(TARGET_CATEGORIES)) if (next_goal + j) % len(TARGET_CATEGORIES) in usable)
-        next_goal = (t + 1) % len(TARGET_CATEGORIES)
+        n_t = len(TARGET_CATEGORIES)
+        t = next(k for k in ((next_goal + j) % n_t for j in range(n_t)) if k in usable)
+        next_goal = (t + 1) % n_t
         d = gt[t][free[:, 0], free[:, 1]]
         ok = np.flatnonzero(np.isfinite(d) & (d >= min_d))
         i = ok[rng.integers(len(ok))]

@@ -18,7 +18,6 @@ timing and episodes per hour), figures/ (an MP4 and a PNG strip per figure episo
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -203,19 +202,9 @@ def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: di
     figs = sorted((Path(cfg.out) / "figures").glob("*.mp4")) if (cfg.figures or cfg.figure_episodes) else []
     if figs:
         sections["Figures"] = "\n".join(f"- `figures/{p.name}` and `figures/{p.stem}.png`" for p in figs)
-    title = "ObjectNav evaluation"
-    write_report(Path(cfg.out), runs.records, summary, diffs, extra_sections=sections, title=title)
-    # table II first in the file is written by write_report; keep the raw timing beside it
-    res_path = Path(cfg.out) / "results.json"
-    res = json.loads(res_path.read_text())
-    res.update(timing_ms=tm, wall_s=wall_s, eval_config=_jsonable_cfg(cfg))
-    res_path.write_text(json.dumps(res, indent=1, allow_nan=False, default=str))
+    write_report(Path(cfg.out), runs.records, summary, diffs, extra_sections=sections, title="ObjectNav evaluation",
+                 extra_results={"timing_ms": tm, "wall_s": wall_s, "eval_config": asdict(cfg)})
     return {"summary": summary, "diffs": diffs, "timing_ms": tm, "wall_s": wall_s, "records": runs.records}
-
-
-def _jsonable_cfg(cfg: EvalConfig) -> dict:
-    d = asdict(cfg)
-    return json.loads(json.dumps(d, default=str).replace("Infinity", "null"))
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -78,7 +78,7 @@ def _as_rng(rng: np.random.Generator | int) -> np.random.Generator:
     return rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
 
 
-def _stamp_disk(mask: np.ndarray, rc, radius_cells: float) -> None:
+def stamp_disk(mask: np.ndarray, rc, radius_cells: float) -> None:
     """Set the cells whose centre lies within radius_cells of the point rc."""
     h, w = mask.shape
     r = int(math.ceil(radius_cells)) + 1
@@ -224,7 +224,7 @@ class FrontierExp(_PlannerPolicy):
         return divmod(int(self.rng.choice(far)), self.map_shape[1])
 
     def _act(self, obs: ExplorationObs) -> int:
-        _stamp_disk(self.visited, obs.agent_rc, self._visited_radius_cells)
+        stamp_disk(self.visited, obs.agent_rc, self._visited_radius_cells)
         front = frontier_mask(obs.explored, obs.obstacle)
         if self.goal_rc is not None and self.config.drop_seen_goals and not self._wandering and not front[self.goal_rc]:
             self.goal_rc = None
@@ -243,6 +243,6 @@ class FrontierExp(_PlannerPolicy):
                 self.reached_goals.append(self.goal_rc)
             else:  # never pick a failed goal again
                 self.failed_goals.append(self.goal_rc)
-                _stamp_disk(self.visited, (self.goal_rc[0] + 0.5, self.goal_rc[1] + 0.5), self._visited_radius_cells)
+                stamp_disk(self.visited, (self.goal_rc[0] + 0.5, self.goal_rc[1] + 0.5), self._visited_radius_cells)
             self.goal_rc = None
         return TURN_LEFT

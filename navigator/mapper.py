@@ -107,10 +107,15 @@ class SemanticMapper:
         r, c = self.grid.cell_index(np.array([pose.x_m, pose.y_m]))
         return int(r), int(c)
 
+    def agent_rc(self, pose: Pose) -> tuple[float, float]:
+        """Continuous (row, col) of the agent in the global map (cell centres at +0.5)."""
+        cr = self.grid.to_cell(np.array([pose.x_m, pose.y_m]))
+        return float(cr[1]), float(cr[0])
+
     def agent_local_rc(self, pose: Pose) -> np.ndarray:
         """Continuous (row, col) of the agent in the local map (cell centres at +0.5)."""
-        cr = self.grid.to_cell(np.array([pose.x_m, pose.y_m]))
-        return np.array([cr[1] - self.local_origin_rc[0], cr[0] - self.local_origin_rc[1]])
+        r, c = self.agent_rc(pose)
+        return np.array([r - self.local_origin_rc[0], c - self.local_origin_rc[1]])
 
     @property
     def local_map(self) -> np.ndarray:
@@ -164,8 +169,8 @@ class SemanticMapper:
         self.global_map[EXPLORED] |= frame.astype(bool)
         band = (z >= cfg.obstacle_min_height_m) & (z <= cfg.obstacle_max_height_m)
         self.global_map[OBSTACLE, row[band], col[band]] = True
-        # this frame's band points (global cells, labels with -1 = none, flat pixel
-        # indices): for callers that weigh evidence over frames (the navigator's votes)
-        self.last_band = (row[band], col[band], sem[band], pix[band])
+        # this frame's band points (global cells and flat pixel indices into the frame):
+        # for callers that weigh evidence over frames (the navigator's votes)
+        self.last_band = (row[band], col[band], pix[band])
         lab = band & (sem >= 0) & (sem < NUM_SEMANTIC)
         self.global_map[2 + sem[lab].astype(np.int64), row[lab], col[lab]] = True

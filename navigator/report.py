@@ -356,13 +356,14 @@ def to_jsonable(obj: Any) -> Any:
 
 def write_report(out_dir: Path, records: Sequence[Mapping[str, Any]], summary: dict, diffs: list[dict],
                  extra_sections: dict[str, str] | None = None,
-                 title: str = "ObjectNav evaluation") -> tuple[Path, Path]:
-    """Writes out_dir/results.json (records, summary, diffs) and out_dir/report.md (title,
-    table II, paired differences, then each extra section). Returns (json path, md path)."""
+                 title: str = "ObjectNav evaluation", extra_results: Mapping[str, Any] | None = None) -> tuple[Path, Path]:
+    """Writes out_dir/results.json (records, summary, diffs, then the `extra_results`
+    entries) and out_dir/report.md (title, table II, paired differences, then each extra
+    section). Returns (json path, md path)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     json_path, md_path = out_dir / "results.json", out_dir / "report.md"
-    payload = to_jsonable({"title": title, "records": list(records), "summary": summary, "diffs": diffs})
+    payload = to_jsonable({"title": title, "records": list(records), "summary": summary, "diffs": diffs, **(extra_results or {})})
     json_path.write_text(json.dumps(payload, indent=1, allow_nan=False) + "\n", encoding="utf-8")
     pct = f"{round(100 * summary.get('level', 0.95))}%"
     parts = [f"# {title}",

@@ -23,7 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+from datagen.bins import distance_to_bins
 from datagen.camera import Pose
+from datagen.categories import target_index
 from datagen.simulator import SimConfig, Simulator
 from navigator.actions import STOP
 from navigator.agent import Navigator, NavigatorConfig
@@ -80,15 +82,11 @@ class Runs:
     records: list[dict] = field(default_factory=list)
     confusion: dict[str, np.ndarray] = field(default_factory=dict)
     timing_s: dict[str, float] = field(default_factory=lambda: defaultdict(float))
-    timing_steps: int = 0
-    frames: dict[str, list] = field(default_factory=dict)  # figure episodes' step frames
 
 
 def run_episode(nav: Navigator, sim: Simulator, spec: EpisodeSpec, gt: np.ndarray, suite: SuiteConfig,
                 confusion: np.ndarray | None = None, confusion_every: int = 10, frames: list | None = None) -> dict:
     """One episode; returns its record (success, SPL, steps, path length, time)."""
-    from datagen.categories import target_index
-
     t0 = time.perf_counter()
     nav.reset(spec.goal)
     obs = sim.reset(Pose(*spec.start))
@@ -125,8 +123,6 @@ def run_episode(nav: Navigator, sim: Simulator, spec: EpisodeSpec, gt: np.ndarra
 
 def _accumulate(confusion: np.ndarray, nav: Navigator, oracle: OracleDistance) -> None:
     """Add the prediction's bins on B_exp of the local map (all six targets) against the GT."""
-    from datagen.bins import distance_to_bins
-
     lm = nav.mapper.local_map
     mask = near_frontier_mask(lm[1], lm[0], nav.config.frontier_radius_m, nav.config.planner.cell_size_m)
     if not mask.any() or nav.mapper.local_origin_rc != nav.prediction_origin_rc:
@@ -217,7 +213,7 @@ def run_house(cfg: EvalConfig, house_seed: int, episodes: list[EpisodeSpec], fig
             rec = run_episode(nav, sim, spec, gt, cfg.suite, conf, cfg.confusion_every_steps, frames)
             rec.update(method=label, semantics=sem, strategy=strategy)
             runs.records.append(rec)
-            if label in ("Ours-CF", "FrontierExp"):  # table IV: ours, and a baseline's planning
+            if label == "Ours-CF":  # table IV
                 for k, v in nav.timing_s.items():
                     runs.timing_s[f"{label}:{k}"] += v
                 runs.timing_s[f"{label}:steps"] += rec["steps"]
