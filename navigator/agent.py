@@ -10,9 +10,9 @@ agent to an object of a goal category.
 
 Each step: the mapper adds the frame to the 17-channel map; the distance model re-predicts
 the local map every `predict_every_steps` (default every step); once the goal category is
-on the map (at least `min_target_cells` cells) its cells become the goal, and STOP is
-returned when the planner distance to them is within the planner's stop radius (0.5 m, half
-the 1 m success distance); otherwise the strategy puts a mid-term goal on B_exp (see
+on the map (at least `min_target_cells` cells) its cells, with the low obstacle it stands
+on (see `goal_region`), become the goal, and STOP is returned when the planner distance to
+them is within the planner's stop radius (0.5 m, half the 1 m success distance); otherwise the strategy puts a mid-term goal on B_exp (see
 navigator/strategies.py), falling back to RandomExp when every candidate is far, and the
 FMM planner acts. Strategies: "pp", "cf", "def" (with a door classifier, see doors.py),
 "oracle" (CF on the ground-truth distance: give an OracleDistance), and the baselines
@@ -46,6 +46,7 @@ from navigator.exploration import ExplorationObs, FrontierExp, FrontierExpConfig
 from navigator.frontier import near_frontier_mask
 from navigator.mapper import EXPLORED, OBSTACLE, MapperConfig, SemanticMapper
 from navigator.planner import FMMPlanner, PlannerConfig
+from navigator.planner_state import dilation_kernel, mask_bbox
 from navigator.strategies import select_goal
 
 NAV_STRATEGIES = ("pp", "cf", "def", "oracle", "random", "frontier")
@@ -62,6 +63,7 @@ class NavigatorConfig:
     door_sector_deg: float = 120.0
     door_threshold: float = 0.5
     goal_keep_margin_m: float = 1.0  # hysteresis of the mid-term goal (README: 0.25 m is worse)
+    goal_tie_m: float = 0.001  # CF / DEF: predicted distances this close are a tie, broken by planner distance
     goal_done_radius_m: float = 0.75  # a reached or failed mid-term goal rules out this disk
     # Goal cells are trusted when seen as the goal category in >= target_min_votes frames
     # and in >= target_min_vote_fraction of the frames whose band points fell on them (a
@@ -73,6 +75,12 @@ class NavigatorConfig:
     target_min_votes: int = 2
     target_min_vote_fraction: float = 0.25
     min_target_cells: int = 4
+    # The goal region adds to the goal cells the low (not tall, see navigator/mapper.py)
+    # obstacle cells joined to them within this reach: the stand under a tv, the table
+    # under a plant, which the ground truth counts as the object (DESIGN.md section 3). A tv
+    # stands up to 0.43 m behind its stand's front edge; without this its cells are cut off
+    # from the floor and no method can stop at it.
+    support_reach_m: float = 0.45
     collision_min_move_m: float = 0.05
     seed: int = 0  # RandomExp's fallback draws its first corner from this
     mapper: MapperConfig = field(default_factory=MapperConfig)
@@ -91,7 +99,7 @@ class NavigatorConfig:
             raise ValueError(f"target_min_vote_fraction must be in [0, 1], got {self.target_min_vote_fraction}")
         if not 0 < self.door_sector_deg <= 360 or not 0 <= self.door_threshold <= 1:
             raise ValueError("door_sector_deg must be in (0, 360] and door_threshold in [0, 1]")
-        if min(self.frontier_radius_m, self.goal_keep_margin_m, self.goal_done_radius_m, self.collision_min_move_m) < 0:
+        if min(self.frontier_radius_m, self.goal_keep_margin_m, self.goal_done_radius_m, self.collision_min_move_m, self.support_reach_m, self.goal_tie_m) < 0:
             raise ValueError("radii, margins and collision_min_move_m must be >= 0")
 
 
@@ -289,13 +297,36 @@ class Navigator:
         keep = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= cfg.min_target_cells) + 1
         return np.isin(lab, keep) if len(keep) < n - 1 else m
 
+    def goal_region(self, target: np.ndarray) -> np.ndarray:
+        """`target` plus the low obstacle cells joined to it within support_reach_m:
+        what the object stands on, as the ground truth counts it (tall cells, walls among
+        them, are never added, so the region does not reach into the next room)."""
+        box = mask_bbox(target)
+        reach = self.config.support_reach_m / self.config.planner.cell_size_m
+        k = int(math.floor(reach))
+        if box is None or k < 1:
+            return target
+        n = target.shape[0]
+        r0, r1, c0, c1 = max(box[0] - k, 0), min(box[1] + k + 1, n), max(box[2] - k, 0), min(box[3] + k + 1, target.shape[1])
+        t = target[r0:r1, c0:c1]
+        low = self.mapper.global_map[OBSTACLE, r0:r1, c0:c1] & ~self.mapper.tall[r0:r1, c0:c1] & ~t
+        cand = low & cv2.dilate(t.view(np.uint8), dilation_kernel(reach)).view(bool)
+        if not cand.any():
+            return target
+        # joined through gaps of up to 2 cells: a far table top is sampled in strips
+        _, lab = cv2.connectedComponents(cv2.dilate((t | cand).view(np.uint8), _BOX3), connectivity=8)
+        joined = cand & np.isin(lab, np.unique(lab[t]))
+        out = target.copy()
+        out[r0:r1, c0:c1] |= joined
+        return out
+
     def _decide(self, pose: Pose) -> int:
         g = self.mapper.global_map
         obstacle, explored = g[OBSTACLE], g[EXPLORED]
         rc, hd = self.mapper.agent_rc(pose), pose.heading_deg
         target = self.target_mask()
         if target.any():
-            res = self.planner.plan(obstacle, explored, target, rc, hd)
+            res = self.planner.plan(obstacle, explored, self.goal_region(target), rc, hd)
             if res.action == STOP:
                 self.mode = "stop"
                 return STOP
@@ -361,7 +392,7 @@ class Navigator:
         choice = select_goal(
             strategy, self._value, self._far, cand, reach, agent_rc=rc, heading_deg=hd, door_prob=self.door_prob,
             sector_deg=cfg.door_sector_deg, door_threshold=cfg.door_threshold, previous_rc=self.goal_rc,
-            keep_margin_m=cfg.goal_keep_margin_m,
+            keep_margin_m=cfg.goal_keep_margin_m, tie_m=cfg.goal_tie_m,
         )
         new = None if choice is None else choice.rc
         if new != self.goal_rc:

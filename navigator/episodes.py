@@ -1,15 +1,22 @@
 """The ObjectNav episode list of an evaluation suite: fixed, seeded, the same for every method.
 
 An episode is a test house (seeds disjoint from training and validation), a goal category
-present on its floor and reachable, and a start pose: a random traversable cell at least
-`min_start_margin_m` (geodesic) outside the success region, i.e. at geodesic distance
->= success_distance_m + min_start_margin_m from the nearest goal object (Habitat's
+with a findable instance on its floor, reachable, and a start pose: a random traversable
+cell at least `min_start_margin_m` (geodesic) outside the success region, i.e. at geodesic
+distance >= success_distance_m + min_start_margin_m from the nearest goal object (Habitat's
 ObjectNav episodes start at least 1 m from the goal's success region too), with a uniform
-random heading. Goals cycle through the six categories over the suite (the next one present
+random heading.
+
+Findable: the object reaches at least `min_band_overlap_m` (0.1 m) into the mapper's
+semantic band (0.25 m to camera height + 0.01 m, DESIGN.md): a SemExp-style map never
+records the plants on a 0.9 m kitchen counter or a tv hung above 0.89 m, so no method can
+know it has found them. They still count for success (stopping by one is a success), but
+an episode needs a findable instance, and l is measured to the nearest findable one. Goals cycle through the six categories over the suite (the next one present
 in the house), so every column of table II gets episodes.
 
-SPL's shortest path l is the geodesic distance from the start to the success region:
-d(start) - success_distance_m, with d the ground-truth distance map (datagen/geodesic.py).
+SPL's shortest path l is the geodesic distance from the start to the success region of the
+findable instances: d(start) - success_distance_m, with d the ground-truth distance
+(datagen/geodesic.py) to them.
 """
 
 from __future__ import annotations
@@ -21,10 +28,11 @@ from pathlib import Path
 import numpy as np
 
 from datagen.categories import TARGET_CATEGORIES
-from datagen.geodesic import target_distance_maps
+from datagen.geodesic import distance_map, target_distance_maps
 from datagen.houses import SPLIT_SEEDS, generate_house_with_topdown, house_seed
 from datagen.scene import Scene
-from datagen.topdown import TopDownMaps
+from datagen.topdown import TopDownMaps, object_footprint
+from navigator.mapper import MapperConfig
 
 
 @dataclass(frozen=True)
@@ -37,6 +45,7 @@ class SuiteConfig:
     success_distance_m: float = 1.0
     min_start_margin_m: float = 1.0
     max_steps: int = 500
+    min_band_overlap_m: float = 0.1  # a findable goal object reaches this far into the semantic band
 
     def __post_init__(self) -> None:
         if self.split not in SPLIT_SEEDS:
@@ -47,6 +56,8 @@ class SuiteConfig:
             raise ValueError("need num_houses >= 1, episodes_per_house >= 1, first_house >= 0")
         if self.success_distance_m <= 0 or self.min_start_margin_m < 0 or self.max_steps < 1:
             raise ValueError("need success_distance_m > 0, min_start_margin_m >= 0, max_steps >= 1")
+        if self.min_band_overlap_m < 0:
+            raise ValueError(f"min_band_overlap_m must be >= 0, got {self.min_band_overlap_m}")
 
 
 @dataclass(frozen=True)
@@ -68,15 +79,47 @@ def load_house(seed: int) -> tuple[Scene, TopDownMaps, np.ndarray]:
     return scene, td, target_distance_maps(scene, td)
 
 
-def house_episodes(cfg: SuiteConfig, index: int, td: TopDownMaps, gt: np.ndarray, next_goal: int) -> tuple[list[EpisodeSpec], int]:
-    """The episodes of house `index` of the suite; goals continue the suite's cycle at
-    `next_goal`; returns them and where the cycle goes on."""
+def findable(scene: Scene, category: str, min_band_overlap_m: float, mapper: MapperConfig | None = None) -> list[int]:
+    """Object ids of `category` that reach >= min_band_overlap_m into the semantic band."""
+    m = mapper or MapperConfig()
+    lo, hi = m.obstacle_min_height_m, m.obstacle_max_height_m
+    return [o.object_id for o in scene.objects_of(category) if min(o.bbox_max_m[2], hi) - max(o.bbox_min_m[2], lo) >= min_band_overlap_m]
+
+
+def findable_distance_maps(cfg: SuiteConfig, scene: Scene, td: TopDownMaps, gt: np.ndarray) -> np.ndarray:
+    """(6, H, W) ground-truth distance to the findable instances of each target (and what
+    they stand on, as datagen.geodesic.target_sources); inf where a category has none. A
+    category whose instances are all findable keeps its row of `gt`."""
+    out = gt.copy()
+    for t, category in enumerate(TARGET_CATEGORIES):
+        ids = findable(scene, category, cfg.min_band_overlap_m)
+        if len(ids) == len(scene.objects_of(category)):
+            continue
+        sources = np.zeros(td.traversable.shape, bool)
+        chain: set[int] = set()
+        for oid in ids:
+            sid = oid
+            while sid is not None and sid not in chain:  # the object, then its supports
+                chain.add(sid)
+                sid = scene.objects[sid].support_id
+        for sid in sorted(chain):
+            sources |= object_footprint(scene, sid, td.grid)
+        out[t] = distance_map(sources, td) if sources.any() else np.inf
+    return out
+
+
+def house_episodes(cfg: SuiteConfig, index: int, scene: Scene, td: TopDownMaps, gt: np.ndarray, next_goal: int) -> tuple[list[EpisodeSpec], int]:
+    """The episodes of house `index` of the suite (`gt`: its ground-truth distance to every
+    instance); goals continue the suite's cycle at `next_goal`; returns them and where the
+    cycle goes on."""
     seed = house_seed(cfg.split, cfg.first_house + index)
     rng = np.random.default_rng([cfg.seed, seed])
     free = np.argwhere(td.traversable)
     min_d = cfg.success_distance_m + cfg.min_start_margin_m
-    on_floor = gt[:, td.traversable]
-    usable = [t for t in range(len(TARGET_CATEGORIES)) if (np.isfinite(on_floor[t]) & (on_floor[t] >= min_d)).any()]
+    near = findable_distance_maps(cfg, scene, td, gt)
+    # a start: outside the success region of every instance, at least min_d from a findable one
+    start_ok = np.isfinite(near) & (near >= min_d) & (gt >= min_d)
+    usable = [t for t in range(len(TARGET_CATEGORIES)) if start_ok[t][td.traversable].any()]
     out: list[EpisodeSpec] = []
     if not usable:
         return out, next_goal
@@ -84,8 +127,8 @@ def house_episodes(cfg: SuiteConfig, index: int, td: TopDownMaps, gt: np.ndarray
         n_t = len(TARGET_CATEGORIES)
         t = next(k for k in ((next_goal + j) % n_t for j in range(n_t)) if k in usable)
         next_goal = (t + 1) % n_t
-        d = gt[t][free[:, 0], free[:, 1]]
-        ok = np.flatnonzero(np.isfinite(d) & (d >= min_d))
+        d = near[t][free[:, 0], free[:, 1]]
+        ok = np.flatnonzero(start_ok[t][free[:, 0], free[:, 1]])
         i = ok[rng.integers(len(ok))]
         x, y = td.grid.cell_center_m(*free[i])
         heading = float(rng.uniform(0.0, 360.0))
@@ -98,8 +141,8 @@ def make_episodes(cfg: SuiteConfig) -> list[EpisodeSpec]:
     episodes: list[EpisodeSpec] = []
     nxt = 0
     for i in range(cfg.num_houses):
-        _, td, gt = load_house(house_seed(cfg.split, cfg.first_house + i))
-        eps, nxt = house_episodes(cfg, i, td, gt, nxt)
+        scene, td, gt = load_house(house_seed(cfg.split, cfg.first_house + i))
+        eps, nxt = house_episodes(cfg, i, scene, td, gt, nxt)
         episodes += eps
     return episodes
 

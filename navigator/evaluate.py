@@ -34,7 +34,7 @@ from navigator.episodes import EpisodeSpec, SuiteConfig, make_episodes, save_epi
 from navigator.report import (
     paired_differences, summarize, table_i_markdown, table_iii_markdown, timing_markdown, write_report,
 )
-from navigator.runner import METHODS, SEMANTICS, EvalConfig, Runs, _init_worker, jobs, row_label, run_house
+from navigator.runner import METHODS, SEMANTICS, EvalConfig, Runs, _init_worker, figure_name, jobs, row_label, run_house
 
 
 def _check_exports(cfg: EvalConfig) -> dict[str, dict]:
@@ -161,7 +161,8 @@ def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: di
         f"- {len(episodes)} episodes in {len({e.house_seed for e in episodes})} {cfg.suite.split} houses "
         f"(seeds {min(e.house_seed for e in episodes)}..{max(e.house_seed for e in episodes)}), the same for every row; "
         f"start >= {cfg.suite.min_start_margin_m} m (geodesic) outside the {cfg.suite.success_distance_m} m success region; "
-        f"at most {cfg.suite.max_steps} steps",
+        f"at most {cfg.suite.max_steps} steps; goals have an instance reaching >= {cfg.suite.min_band_overlap_m} m "
+        "into the semantic band (navigator/episodes.py), l is measured to the nearest such instance",
         f"- export: `{cfg.export}`" + (f" (trained: {exports[cfg.export]['provenance'].get('command', '?')})" if cfg.export in exports else ""),
         f"- distance from bins: {cfg.navigator.bin_value}; prediction every {cfg.navigator.predict_every_steps} step(s)",
         "- Ours-DEF's door classifier is an oracle (the world's door masks), not a learned model",
@@ -199,9 +200,12 @@ def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: di
             + timing_markdown({k: v for k, v in tm.items() if not k.startswith("simulator")})
             + f"\nRendering, detector and bookkeeping of the evaluator add {tm['simulator + evaluator']:.1f} ms per step.\n"
         )
-    figs = sorted((Path(cfg.out) / "figures").glob("*.mp4")) if (cfg.figures or cfg.figure_episodes) else []
+    # this run's figures only (an earlier run into the same folder may have left others)
+    fig = set(cfg.figure_episodes or _figure_ids(episodes, cfg.figures))
+    figs = [figure_name(lab, e) for lab in labels if lab in cfg.figure_methods for e in episodes if e.episode_id in fig]
+    figs = [n for n in figs if (Path(cfg.out) / "figures" / f"{n}.mp4").exists()]
     if figs:
-        sections["Figures"] = "\n".join(f"- `figures/{p.name}` and `figures/{p.stem}.png`" for p in figs)
+        sections["Figures"] = "\n".join(f"- `figures/{n}.mp4` and `figures/{n}.png`" for n in figs)
     write_report(Path(cfg.out), runs.records, summary, diffs, extra_sections=sections, title="ObjectNav evaluation",
                  extra_results={"timing_ms": tm, "wall_s": wall_s, "eval_config": asdict(cfg)})
     return {"summary": summary, "diffs": diffs, "timing_ms": tm, "wall_s": wall_s, "records": runs.records}

@@ -10,7 +10,11 @@ Each valid depth pixel becomes a world point by the pinhole model (datagen/camer
 the pose; points in the height band 0.25 m .. camera height + 0.01 m mark the obstacle
 channel and, when labelled, their category's channel; every valid point marks explored
 (its floor projection; a 5 x 5 closing fills the gaps between far floor samples of one
-frame). Points go straight into cells, with no spatial-transformer warp.
+frame). Points go straight into cells, with no spatial-transformer warp. Beside the 17
+channels the mapper keeps `tall`: the cells hit by a band point at or above
+`tall_min_height_m` (0.8 m). Walls and tall furniture are tall, the things small objects
+stand on (a tv stand, a table, a nightstand: at most 0.77 m in the world) are not; the
+navigator uses it to tell a goal object's support from the wall behind it.
 
 Map frame: aligned with the world axes (the agent knows its heading, as with a compass),
 so a ground-truth map is a plain crop. The global map (480 x 480, 24 m) is placed on the
@@ -45,6 +49,7 @@ class MapperConfig:
     obstacle_min_height_m: float = 0.25
     obstacle_above_camera_m: float = 0.01  # the band ends this far above the camera
     explored_closing_cells: int = 5
+    tall_min_height_m: float = 0.8  # band points this high mark `tall` (see the module doc)
 
     def __post_init__(self) -> None:
         if self.cell_size_m <= 0:
@@ -57,6 +62,11 @@ class MapperConfig:
             raise ValueError(f"recenter_every_steps must be >= 1, got {self.recenter_every_steps}")
         if not 0 <= self.obstacle_min_height_m < self.obstacle_max_height_m:
             raise ValueError("obstacle_min_height_m must lie below camera height + obstacle_above_camera_m")
+        if not self.obstacle_min_height_m <= self.tall_min_height_m <= self.obstacle_max_height_m:
+            raise ValueError(
+                f"tall_min_height_m {self.tall_min_height_m} must lie in the band "
+                f"{self.obstacle_min_height_m}..{self.obstacle_max_height_m} m"
+            )
         if self.explored_closing_cells < 1:
             raise ValueError(f"explored_closing_cells must be >= 1, got {self.explored_closing_cells}")
 
@@ -70,6 +80,7 @@ class SemanticMapper:
         self.config = config or MapperConfig()
         n = self.config.global_size_cells
         self.global_map = np.zeros((NUM_MAP_CHANNELS, n, n), dtype=bool)
+        self.tall = np.zeros((n, n), dtype=bool)
         self.grid = GridSpec((0.0, 0.0), (n, n), self.config.cell_size_m)
         self.local_origin_rc = (0, 0)
         self.steps = 0
@@ -91,6 +102,7 @@ class SemanticMapper:
         col0, row0 = col0 + int(q) - half, row0 + int(r) - half
         self.grid = GridSpec((col0 * c, row0 * c), (cfg.global_size_cells,) * 2, c)
         self.global_map[:] = False
+        self.tall[:] = False
         self.steps = 0
         self.recenter(start_pose)
 
@@ -169,6 +181,8 @@ class SemanticMapper:
         self.global_map[EXPLORED] |= frame.astype(bool)
         band = (z >= cfg.obstacle_min_height_m) & (z <= cfg.obstacle_max_height_m)
         self.global_map[OBSTACLE, row[band], col[band]] = True
+        high = band & (z >= cfg.tall_min_height_m)
+        self.tall[row[high], col[high]] = True
         # this frame's band points (global cells and flat pixel indices into the frame):
         # for callers that weigh evidence over frames (the navigator's votes)
         self.last_band = (row[band], col[band], pix[band])

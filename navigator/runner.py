@@ -188,6 +188,11 @@ def jobs(cfg: EvalConfig) -> list[tuple[str, str, str, str | None]]:
     return out
 
 
+def figure_name(label: str, spec: EpisodeSpec) -> str:
+    """File stem of an episode's figures (figures/<stem>.mp4 and .png)."""
+    return f"{label}_ep{spec.episode_id:03d}_{spec.goal.replace(' ', '-')}"
+
+
 def run_house(cfg: EvalConfig, house_seed: int, episodes: list[EpisodeSpec], figure_ids: tuple[int, ...] = ()) -> Runs:
     scene, td, gt = load_house(house_seed)
     runs = Runs()
@@ -219,7 +224,7 @@ def run_house(cfg: EvalConfig, house_seed: int, episodes: list[EpisodeSpec], fig
                 runs.timing_s[f"{label}:steps"] += rec["steps"]
                 runs.timing_s[f"{label}:wall"] += rec["seconds"]
             if frames:
-                _write_figures(Path(cfg.out) / "figures", f"{label}_ep{spec.episode_id:03d}_{spec.goal.replace(' ', '-')}", frames)
+                _write_figures(Path(cfg.out) / "figures", figure_name(label, spec), frames)
     runs.timing_s = dict(runs.timing_s)
     return runs
 

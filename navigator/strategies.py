@@ -7,7 +7,7 @@ reachable, not already visited as a goal), `reach_m` is the planner's distance f
 agent (inf where unreachable).
 
 - PP, path planning:   argmin over candidates of reach_m + value_m
-- CF, closest first:   argmin of value_m, ties (within `TIE_M`) broken by reach_m
+- CF, closest first:   argmin of value_m, ties (within `tie_m`) broken by reach_m
 - DEF, door exploring first: CF restricted to B_d, the candidates inside the sector of
   `sector_deg` ahead of the agent, when the door probability is >= the threshold and B_d
   is not empty; CF otherwise
@@ -47,11 +47,11 @@ def sector_mask(shape: tuple[int, int], agent_rc, heading_deg: float, sector_deg
     return np.abs(diff) <= sector_deg / 2.0
 
 
-def _argmin(score: np.ndarray, tie: np.ndarray | None, cand: np.ndarray) -> tuple[tuple[int, int], float]:
+def _argmin(score: np.ndarray, tie: np.ndarray | None, cand: np.ndarray, tie_m: float = TIE_M) -> tuple[tuple[int, int], float]:
     s = np.where(cand, score, np.inf)
     best = float(s.min())
     if tie is not None:
-        near = cand & (s <= best + TIE_M)
+        near = cand & (s <= best + tie_m)
         i = int(np.argmin(np.where(near, tie, np.inf)))
     else:
         i = int(np.argmin(s))
@@ -72,6 +72,7 @@ def select_goal(
     door_threshold: float = 0.5,
     previous_rc: tuple[int, int] | None = None,
     keep_margin_m: float = 0.0,
+    tie_m: float = TIE_M,
 ) -> GoalChoice | None:
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown strategy {strategy!r}; expected one of {STRATEGIES}")
@@ -92,7 +93,7 @@ def select_goal(
         score, tie = reach_m + value_m, None
     else:
         score, tie = value_m, reach_m
-    rc, best = _argmin(score, tie, cand)
+    rc, best = _argmin(score, tie, cand, tie_m)
     if previous_rc is not None and cand[previous_rc]:
         prev = float(score[previous_rc])
         if math.isfinite(prev) and prev <= best + keep_margin_m:

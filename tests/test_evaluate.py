@@ -12,10 +12,14 @@ import numpy as np
 import pytest
 
 from datagen.categories import TARGET_CATEGORIES, target_index
+from datagen.geodesic import target_distance_maps
 from datagen.houses import SPLIT_SEEDS, house_seed
+from datagen.topdown import compute_topdown
 from navigator.episodes import (
     EpisodeSpec,
     SuiteConfig,
+    findable,
+    findable_distance_maps,
     house_episodes,
     load_episodes,
     load_house,
@@ -75,21 +79,65 @@ def test_starts_are_outside_the_margin_and_geodesic_matches(suite_episodes):
     for e in suite_episodes:
         if e.house_seed not in houses:
             houses[e.house_seed] = load_house(e.house_seed)
-        _, td, gt = houses[e.house_seed]
+        scene, td, gt = houses[e.house_seed]
+        near = findable_distance_maps(SUITE, scene, td, gt)
         r, c = td.grid.cell_index(np.array(e.start[:2]))
         assert td.traversable[r, c]
-        d = float(gt[target_index(e.goal), r, c])
-        assert math.isfinite(d) and d >= min_d
+        t = target_index(e.goal)
+        d = float(near[t, r, c])
+        assert math.isfinite(d) and d >= min_d and gt[t, r, c] >= min_d
         assert e.geodesic_m == pytest.approx(d - SUITE.success_distance_m, abs=1e-6)
         assert 0.0 <= e.start[2] < 360.0
+
+
+def test_goals_above_the_semantic_band_are_not_findable(scene_kit):
+    """Plants on a 0.9 m counter never reach the mapper's band (0.25 .. 0.89 m): they are
+    no episode's goal and l is measured to the findable plant on the floor."""
+    kit = scene_kit()
+    kit.floor(-3.0, -1.0, 3.0, 1.0)
+    counter = kit.obj(None, (-2.0, 0.0), (1.0, 0.6, 0.9), kind="counter")
+    high = kit.obj("potted plant", (-2.0, 0.0), (0.2, 0.2, 0.3), z0=0.9, support=counter, kind="small_plant")
+    low = kit.obj("potted plant", (2.5, 0.0), (0.4, 0.4, 1.0), kind="potted_plant")
+    chair = kit.obj("chair", (0.0, 0.7), (0.45, 0.45, 0.9))
+    scene = kit.build()
+    td = compute_topdown(scene)
+    gt = target_distance_maps(scene, td)
+    assert findable(scene, "potted plant", 0.1) == [low]
+    assert findable(scene, "chair", 0.1) == [chair]
+    assert high not in findable(scene, "potted plant", 0.0)  # above the band by 0.01 m
+    near = findable_distance_maps(SUITE, scene, td, gt)
+    p = target_index("potted plant")
+    # independent: the ground truth of a scene without the counter plant
+    kit2 = scene_kit()
+    kit2.floor(-3.0, -1.0, 3.0, 1.0)
+    kit2.obj(None, (-2.0, 0.0), (1.0, 0.6, 0.9), kind="counter")
+    kit2.obj("potted plant", (2.5, 0.0), (0.4, 0.4, 1.0), kind="potted_plant")
+    kit2.obj("chair", (0.0, 0.7), (0.45, 0.45, 0.9))
+    scene2 = kit2.build()
+    want = target_distance_maps(scene2, compute_topdown(scene2))[p]
+    np.testing.assert_allclose(near[p], want, atol=1e-5)
+    np.testing.assert_array_equal(near[target_index("chair")], gt[target_index("chair")])
+    assert np.isinf(near[target_index("tv")]).all()
+    # with every plant above the band the category is not usable at all
+    kit3 = scene_kit()
+    kit3.floor(-3.0, -1.0, 3.0, 1.0)
+    c3 = kit3.obj(None, (-2.0, 0.0), (1.0, 0.6, 0.9), kind="counter")
+    kit3.obj("potted plant", (-2.0, 0.0), (0.2, 0.2, 0.3), z0=0.9, support=c3, kind="small_plant")
+    kit3.obj("chair", (2.0, 0.0), (0.45, 0.45, 0.9))
+    scene3 = kit3.build()
+    td3 = compute_topdown(scene3)
+    gt3 = target_distance_maps(scene3, td3)
+    assert np.isfinite(gt3[p]).any() and np.isinf(findable_distance_maps(SUITE, scene3, td3, gt3)[p]).all()
 
 
 def test_goals_cycle_through_categories(suite_episodes):
     min_d = SUITE.success_distance_m + SUITE.min_start_margin_m
     nxt, expected = 0, []
     for i in range(SUITE.num_houses):
-        _, td, gt = load_house(house_seed("test", i))
-        present = [t for t in range(6) if (np.isfinite(gt[t][td.traversable]) & (gt[t][td.traversable] >= min_d)).any()]
+        scene, td, gt = load_house(house_seed("test", i))
+        near = findable_distance_maps(SUITE, scene, td, gt)
+        ok = np.isfinite(near) & (near >= min_d) & (gt >= min_d)
+        present = [t for t in range(6) if ok[t][td.traversable].any()]
         assert len(present) >= 3
         for _ in range(SUITE.episodes_per_house):
             t = next((nxt + j) % 6 for j in range(6) if (nxt + j) % 6 in present)
@@ -98,8 +146,8 @@ def test_goals_cycle_through_categories(suite_episodes):
     assert [e.goal for e in suite_episodes] == expected
     assert len({e.goal for e in suite_episodes}) >= 4  # the cycle spreads the goals
     # house_episodes continues the cycle where it is told to
-    _, td, gt = load_house(house_seed("test", 0))
-    eps, after = house_episodes(SuiteConfig(num_houses=1, episodes_per_house=1), 0, td, gt, 1)
+    scene, td, gt = load_house(house_seed("test", 0))
+    eps, after = house_episodes(SuiteConfig(num_houses=1, episodes_per_house=1), 0, scene, td, gt, 1)
     assert target_index(eps[0].goal) >= 1 and after == (target_index(eps[0].goal) + 1) % 6
 
 
@@ -146,6 +194,9 @@ def eval_runs(tiny_export_eval, tmp_path_factory):
     out = {}
     for workers in (1, 2):
         cfg = eval_config(tiny_export_eval, root / f"w{workers}", workers)
+        if workers == 2:  # a figure an earlier run left in the folder
+            (root / "w2" / "figures").mkdir(parents=True)
+            (root / "w2" / "figures" / "Ours-CF_ep999_chair.mp4").write_bytes(b"old")
         out[workers] = (cfg, evaluate(cfg, progress=False))
     return out
 
@@ -173,6 +224,15 @@ def test_evaluate_writes_report_results_and_figures(eval_runs):
     assert (figs / f"{stem}.mp4").stat().st_size > 0 and (figs / f"{stem}.png").stat().st_size > 0
     assert sorted(p.name for p in figs.iterdir()) == [f"{stem}.mp4", f"{stem}.png"]  # figures=1: one episode
     assert "Distance prediction during navigation (table I)" in md
+    assert md.split("## Figures")[1].strip().splitlines() == [f"- `figures/{stem}.mp4` and `figures/{stem}.png`"]
+
+
+def test_report_lists_only_this_runs_figures(eval_runs):
+    cfg, _ = eval_runs[2]
+    out = Path(cfg.out)
+    md = (out / "report.md").read_text()
+    assert (out / "figures" / "Ours-CF_ep999_chair.mp4").read_bytes() == b"old"  # left alone
+    assert "ep999" not in md and "Ours-CF_ep000_" in md.split("## Figures")[1]
 
 
 def test_evaluate_is_independent_of_worker_count(eval_runs):

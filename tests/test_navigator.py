@@ -121,6 +121,12 @@ def test_cf_ties_broken_by_smaller_reach():
     # beyond TIE_M it is not
     value[2, 2] = 2.0 + 3 * TIE_M
     assert select_goal("cf", value, far, cand, reach).rc == (3, 0)
+    # a wider tie (tie_m): every candidate within tie_m of the best is a tie, the nearest wins;
+    # PP has no tie rule
+    assert select_goal("cf", value, far, cand, reach, tie_m=0.6).rc == (1, 1)
+    assert select_goal("cf", value, far, cand, reach, tie_m=0.4).rc == (2, 2)
+    assert select_goal("def", value, far, cand, reach, tie_m=0.6).rc == (1, 1)
+    assert select_goal("pp", value, far, cand, reach, tie_m=0.6).rc == select_goal("pp", value, far, cand, reach).rc
 
 
 def test_def_restricts_to_sector_when_door_is_seen():

@@ -1,0 +1,141 @@
+"""A goal object standing on low furniture (a tv at the back of its stand): the mapper's
+`tall` cells, the navigator's goal region (the target plus the low obstacle it stands on),
+and an episode that stops by it, on a hand-made scene with an independent expectation."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from datagen.camera import Pose
+from datagen.categories import target_index
+from datagen.geodesic import target_distance_maps
+from datagen.simulator import SimConfig, Simulator
+from datagen.topdown import compute_topdown
+from navigator.actions import STOP
+from navigator.agent import Navigator, NavigatorConfig
+from navigator.distance import OracleDistance
+from navigator.mapper import OBSTACLE
+
+STAND = (-0.6, 1.58, 0.6, 2.0)  # x0, y0, x1, y1: a 1.2 x 0.42 x 0.5 m tv stand against the wall
+WALL = (-2.0, 2.0, 2.0, 2.12)  # 0.12 m thick, 2.5 m high, behind the stand
+TV_Y = 1.95  # the screen (0.06 m deep) at the back of the stand: 0.37 m behind its front edge
+START = Pose(0.0, -0.4, 90.0)  # facing the stand, 2 m from its front edge
+
+
+def tv_room(kit):
+    kit.floor(-2.0, -1.5, 2.0, 2.0)
+    kit.wall(*WALL)
+    for x in (-2.12, 2.0):  # side walls close the room (their far sides are off the floor)
+        kit.wall(x, -1.5, x + 0.12, 2.12)
+    x0, y0, x1, y1 = STAND
+    stand = kit.obj(None, ((x0 + x1) / 2, (y0 + y1) / 2), (x1 - x0, y1 - y0, 0.5), kind="tv_stand")
+    kit.obj("tv", (0.0, TV_Y), (1.0, 0.06, 0.6), z0=0.5, support=stand, kind="tv")
+    scene = kit.build("tv on a stand")
+    td = compute_topdown(scene)
+    return scene, td, target_distance_maps(scene, td)
+
+
+def cell_centres(nav):
+    g = nav.mapper.grid
+    n = nav.mapper.global_map.shape[1]
+    c = g.cell_size_m
+    x = g.origin_xy_m[0] + (np.arange(n) + 0.5) * c
+    y = g.origin_xy_m[1] + (np.arange(n) + 0.5) * c
+    return np.meshgrid(x, y)  # X[r, c], Y[r, c]
+
+
+def inside(X, Y, box, pad):
+    x0, y0, x1, y1 = box
+    return (X >= x0 - pad) & (X <= x1 + pad) & (Y >= y0 - pad) & (Y <= y1 + pad)
+
+
+def look(scene, td, nav, poses):
+    sim = Simulator(scene, td, SimConfig(semantic_mode="gt"))
+    nav.reset("tv")
+    for p in poses:
+        nav.act(sim.reset(p))
+    return sim
+
+
+def test_tall_marks_the_wall_and_the_screen_but_not_the_stand(scene_kit):
+    scene, td, _ = tv_room(scene_kit())
+    nav = Navigator(NavigatorConfig(strategy="random"))
+    look(scene, td, nav, [START, Pose(-0.5, -0.2, 70.0), Pose(0.5, -0.2, 110.0)])
+    X, Y = cell_centres(nav)
+    obstacle, tall = nav.mapper.global_map[OBSTACLE], nav.mapper.tall
+    c = nav.mapper.config.cell_size_m
+    wall = obstacle & inside(X, Y, WALL, c) & (np.abs(X) < 1.8)
+    front = obstacle & inside(X, Y, (STAND[0], STAND[1], STAND[2], STAND[1] + 0.15), c) & ~inside(X, Y, WALL, c)
+    assert wall.sum() > 20 and front.sum() > 20
+    assert tall[wall].mean() > 0.9, "the wall seen at camera height is tall"
+    assert not tall[front].any(), "the 0.5 m stand's front is low"
+    assert (tall & ~obstacle).sum() == 0, "tall is a property of obstacle cells"
+
+
+def test_goal_region_adds_the_stand_within_reach_but_not_the_wall(scene_kit):
+    scene, td, _ = tv_room(scene_kit())
+    nav = Navigator(NavigatorConfig(strategy="random"))
+    look(scene, td, nav, [START, Pose(0.0, 0.2, 90.0)])
+    target = nav.target_mask()
+    assert target.sum() >= nav.config.min_target_cells
+    region = nav.goal_region(target)
+    X, Y = cell_centres(nav)
+    c = nav.mapper.config.cell_size_m
+    added = region & ~target
+    stand_front = inside(X, Y, (STAND[0], STAND[1], STAND[2], STAND[1] + 0.1), c / 2)
+    assert (added & stand_front).sum() > 10, "the stand's front edge joins the goal"
+    assert not (added & nav.mapper.tall).any() and not (added & inside(X, Y, WALL, 0)).any()
+    assert (added & ~nav.mapper.global_map[OBSTACLE]).sum() == 0, "only obstacle cells are added"
+    # within reach of the target cells, Euclidean, measured independently
+    tr, tc = np.nonzero(target)
+    ar, ac = np.nonzero(added)
+    d = np.hypot(ar[:, None] - tr[None, :], ac[:, None] - tc[None, :]).min(axis=1) * c
+    assert d.max() <= nav.config.support_reach_m + 1e-9
+    # a low obstacle within reach but apart (a free gap of 4 cells from the stand) stays
+    # out; joined to the stand, it comes in
+    stray = inside(X, Y, (0.8, 1.85, 0.9, 1.95), 0) & ~nav.mapper.tall
+    assert stray.any() and not (stray & nav.mapper.global_map[OBSTACLE]).any()
+    nav.mapper.global_map[OBSTACLE] |= stray
+    assert not (nav.goal_region(target) & stray).any()
+    bridge = inside(X, Y, (0.55, 1.85, 0.85, 1.95), 0) & ~nav.mapper.tall
+    nav.mapper.global_map[OBSTACLE] |= bridge
+    assert (nav.goal_region(target) & stray).any()
+    assert not nav.goal_region(np.zeros_like(target)).any()
+    # no reach: the region is the target
+    nav2 = Navigator(replace(NavigatorConfig(strategy="random"), support_reach_m=0.0))
+    look(scene, td, nav2, [START, Pose(0.0, 0.2, 90.0)])
+    t2 = nav2.target_mask()
+    np.testing.assert_array_equal(nav2.goal_region(t2), t2)
+
+
+def run(scene, td, gt, reach_m: float, max_steps: int = 60):
+    cfg = replace(NavigatorConfig(strategy="oracle"), support_reach_m=reach_m)
+    nav = Navigator(cfg, OracleDistance(gt, td.grid))
+    sim = Simulator(scene, td, SimConfig(semantic_mode="gt"))
+    nav.reset("tv")
+    obs = sim.reset(START)
+    for step in range(max_steps):
+        action = nav.act(obs)
+        if action == STOP:
+            r, c = td.grid.cell_index(np.array([obs.pose.x_m, obs.pose.y_m]))
+            return step, float(gt[target_index("tv"), r, c])
+        obs = sim.step(action)
+    return None, None
+
+
+def test_an_episode_stops_by_the_tv_at_the_back_of_its_stand(scene_kit):
+    scene, td, gt = tv_room(scene_kit())
+    step, d = run(scene, td, gt, NavigatorConfig().support_reach_m)
+    assert step is not None, "no STOP by a tv in plain view"
+    assert d <= 1.0, f"stopped {d:.2f} m from the tv (success is 1 m)"
+    # without the support the screen's cells are cut off from the floor: no STOP at all
+    step0, _ = run(scene, td, gt, 0.0)
+    assert step0 is None
+
+
+def test_bad_support_reach_raises():
+    with pytest.raises(ValueError, match="radii"):
+        NavigatorConfig(support_reach_m=-0.1)
