@@ -25,7 +25,7 @@ help:
 	@echo "make inspect     metadata, bin histograms and a PNG of samples of $(DATA_OUT)"
 	@echo "make train       train the default model on $(DATA_OUT) (CPU, about an hour) and export it"
 	@echo "make ablate      the five partitions and the regression variant, one table"
-	@echo "make eval        score every method on the default test suite (30 episodes) with $(EXPORT) (about 25 min)"
+	@echo "make eval        score every method on the default test suite (60 episodes) with $(EXPORT) (about 25 min)"
 	@echo "make eval-ablation  Ours-CF with every export of make ablate (table III)"
 	@echo "make bench       world, data-generation and training benchmarks"
 	@echo "make test        create the environment if needed and run the test suite"

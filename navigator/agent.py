@@ -63,7 +63,11 @@ class NavigatorConfig:
     door_sector_deg: float = 120.0
     door_threshold: float = 0.5
     goal_keep_margin_m: float = 1.0  # hysteresis of the mid-term goal (README: 0.25 m is worse)
-    goal_tie_m: float = 0.001  # CF / DEF: predicted distances this close are a tie, broken by planner distance
+    # CF / DEF: predicted distances within this of the best are a tie, broken by planner
+    # distance. Chosen on 90 validation episodes (SPL 0.494 / 0.518 / 0.507 at 0.001 / 0.5 /
+    # 1 m): with a flat prediction (a target far away) a hair's difference sent the agent
+    # across the map and back.
+    goal_tie_m: float = 0.5
     goal_done_radius_m: float = 0.75  # a reached or failed mid-term goal rules out this disk
     # Goal cells are trusted when seen as the goal category in >= target_min_votes frames
     # and in >= target_min_vote_fraction of the frames whose band points fell on them (a

@@ -39,7 +39,7 @@ from navigator.mapper import MapperConfig
 class SuiteConfig:
     split: str = "test"
     first_house: int = 0
-    num_houses: int = 10  # 30 episodes: make eval (all 12 rows) in about 25 min on 2 cores
+    num_houses: int = 20  # 60 episodes: make eval (all 12 rows) in about 25 min on 2 cores
     episodes_per_house: int = 3
     seed: int = 0
     success_distance_m: float = 1.0
