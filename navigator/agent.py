@@ -12,7 +12,8 @@ Each step: the mapper adds the frame to the 17-channel map; the distance model r
 the local map every `predict_every_steps` (default every step); once the goal category is
 on the map (at least `min_target_cells` cells) its cells, with the low obstacle it stands
 on (see `goal_region`), become the goal, and STOP is returned when the planner distance to
-them is within the planner's stop radius (0.5 m, half the 1 m success distance); otherwise the strategy puts a mid-term goal on B_exp (see
+them is within the planner's stop radius (0.5 m, half the 1 m success distance);
+otherwise the strategy puts a mid-term goal on B_exp (see
 navigator/strategies.py), falling back to RandomExp when every candidate is far, and the
 FMM planner acts. Strategies: "pp", "cf", "def" (with a door classifier, see doors.py),
 "oracle" (CF on the ground-truth distance: give an OracleDistance), and the baselines
@@ -317,8 +318,11 @@ class Navigator:
         cand = low & cv2.dilate(t.view(np.uint8), dilation_kernel(reach)).view(bool)
         if not cand.any():
             return target
-        # joined through gaps of up to 2 cells: a far table top is sampled in strips
-        _, lab = cv2.connectedComponents(cv2.dilate((t | cand).view(np.uint8), _BOX3), connectivity=8)
+        # joined through gaps of up to 2 cells (a far table top is sampled in strips), but
+        # never across a tall cell (a wall with low furniture on its other side)
+        tall = self.mapper.tall[r0:r1, c0:c1]
+        bridged = cv2.dilate((t | cand).view(np.uint8), _BOX3).view(bool) & (~tall | t)
+        _, lab = cv2.connectedComponents(bridged.view(np.uint8), connectivity=8)
         joined = cand & np.isin(lab, np.unique(lab[t]))
         out = target.copy()
         out[r0:r1, c0:c1] |= joined

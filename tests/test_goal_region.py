@@ -139,3 +139,23 @@ def test_an_episode_stops_by_the_tv_at_the_back_of_its_stand(scene_kit):
 def test_bad_support_reach_raises():
     with pytest.raises(ValueError, match="radii"):
         NavigatorConfig(support_reach_m=-0.1)
+
+
+def test_goal_region_never_bridges_a_tall_cell():
+    """Hand-set map: a target row, one tall (wall) row beside it, low furniture behind: the
+    region stops at the wall; the same gap without the wall is bridged (a sampling gap)."""
+    nav = Navigator(NavigatorConfig(strategy="random"))
+    n = nav.mapper.global_map.shape[1]
+    target = np.zeros((n, n), bool)
+    target[100, 100:110] = True
+    obstacle = nav.mapper.global_map[OBSTACLE]
+    obstacle[100, 100:110] = True
+    obstacle[102:104, 100:110] = True  # low furniture 2 cells beyond, within 0.45 m
+    obstacle[101, 90:120] = True  # the wall between, longer than both
+    nav.mapper.tall[101, 90:120] = True
+    region = nav.goal_region(target)
+    assert not region[101:104].any()
+    nav.mapper.tall[101] = False
+    obstacle[101] = False  # a free (unsampled) row: bridged
+    region = nav.goal_region(target)
+    assert region[102:104, 100:110].all() and not region[101].any()
