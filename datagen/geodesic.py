@@ -93,16 +93,22 @@ def relax_into(dist: np.ndarray, region: np.ndarray, steps: int, cell_size_m: fl
     return out
 
 
-def target_sources(scene: Scene, topdown: TopDownMaps, category: str) -> np.ndarray:
-    """Cells where the distance to `category` is zero: its footprint and its supports'."""
-    zero = topdown.semantic[semantic_index(category)].copy()
+def supports_of(scene: Scene, object_ids) -> list[int]:
+    """Ids of the objects that the given ones stand on, down the chain (a cup on a book on
+    a table: the book and the table), sorted."""
     supports: set[int] = set()
-    for obj in scene.objects_of(category):
-        sid = obj.support_id
+    for oid in object_ids:
+        sid = scene.objects[oid].support_id
         while sid is not None and sid not in supports:  # follow the chain, guard cycles
             supports.add(sid)
             sid = scene.objects[sid].support_id
-    for sid in sorted(supports):
+    return sorted(supports)
+
+
+def target_sources(scene: Scene, topdown: TopDownMaps, category: str) -> np.ndarray:
+    """Cells where the distance to `category` is zero: its footprint and its supports'."""
+    zero = topdown.semantic[semantic_index(category)].copy()
+    for sid in supports_of(scene, [o.object_id for o in scene.objects_of(category)]):
         zero |= object_footprint(scene, sid, topdown.grid)
     return zero
 

@@ -12,6 +12,7 @@ data-module hyperparameters, so the validation houses are the run's.
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import platform
 import sys
@@ -31,8 +32,6 @@ def export_checkpoint(ckpt: Path, out: Path, limit_val_batches: int = 60, precis
     if "datamodule_hyper_parameters" not in raw:
         raise ValueError(f"checkpoint {ckpt} has no saved data-module hyperparameters: not a distnav training checkpoint")
     model = DistanceModel.load_from_checkpoint(ckpt, map_location="cpu")
-    import inspect
-
     known = set(inspect.signature(DistanceDataModule.__init__).parameters) - {"self"}
     dm_hp = {k: v for k, v in raw["datamodule_hyper_parameters"].items() if k in known}
     dm = DistanceDataModule(**{**dm_hp, "num_workers": min(int(dm_hp.get("num_workers", 0)), 2)})

@@ -313,14 +313,13 @@ class Navigator:
             return target
         n = target.shape[0]
         r0, r1, c0, c1 = max(box[0] - k, 0), min(box[1] + k + 1, n), max(box[2] - k, 0), min(box[3] + k + 1, target.shape[1])
-        t = target[r0:r1, c0:c1]
-        low = self.mapper.global_map[OBSTACLE, r0:r1, c0:c1] & ~self.mapper.tall[r0:r1, c0:c1] & ~t
+        t, tall = target[r0:r1, c0:c1], self.mapper.tall[r0:r1, c0:c1]
+        low = self.mapper.global_map[OBSTACLE, r0:r1, c0:c1] & ~tall & ~t
         cand = low & cv2.dilate(t.view(np.uint8), dilation_kernel(reach)).view(bool)
         if not cand.any():
             return target
         # joined through gaps of up to 2 cells (a far table top is sampled in strips), but
         # never across a tall cell (a wall with low furniture on its other side)
-        tall = self.mapper.tall[r0:r1, c0:c1]
         bridged = cv2.dilate((t | cand).view(np.uint8), _BOX3).view(bool) & (~tall | t)
         _, lab = cv2.connectedComponents(bridged.view(np.uint8), connectivity=8)
         joined = cand & np.isin(lab, np.unique(lab[t]))

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from datagen.categories import TARGET_CATEGORIES
-from datagen.geodesic import distance_map, target_distance_maps
+from datagen.geodesic import distance_map, supports_of, target_distance_maps
 from datagen.houses import SPLIT_SEEDS, generate_house_with_topdown, house_seed
 from datagen.scene import Scene
 from datagen.topdown import TopDownMaps, object_footprint
@@ -96,14 +96,8 @@ def findable_distance_maps(cfg: SuiteConfig, scene: Scene, td: TopDownMaps, gt: 
         if len(ids) == len(scene.objects_of(category)):
             continue
         sources = np.zeros(td.traversable.shape, bool)
-        chain: set[int] = set()
-        for oid in ids:
-            sid = oid
-            while sid is not None and sid not in chain:  # the object, then its supports
-                chain.add(sid)
-                sid = scene.objects[sid].support_id
-        for sid in sorted(chain):
-            sources |= object_footprint(scene, sid, td.grid)
+        for oid in sorted(set(ids) | set(supports_of(scene, ids))):
+            sources |= object_footprint(scene, oid, td.grid)
         out[t] = distance_map(sources, td) if sources.any() else np.inf
     return out
 

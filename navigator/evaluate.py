@@ -136,7 +136,7 @@ def evaluate(cfg: EvalConfig, progress: bool = True, backend: str = "local", add
     bar.close()
     wall_s = time.perf_counter() - t0
     runs = _merge(parts)
-    return report(cfg, runs, episodes, exports, wall_s)
+    return report(cfg, runs, episodes, exports, wall_s, fig)
 
 
 def _ray_house(cfg: EvalConfig, seed: int, eps: list[EpisodeSpec], fig: tuple[int, ...]) -> Runs:
@@ -144,7 +144,8 @@ def _ray_house(cfg: EvalConfig, seed: int, eps: list[EpisodeSpec], fig: tuple[in
     return run_house(cfg, seed, eps, fig)
 
 
-def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: dict, wall_s: float) -> dict:
+def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: dict, wall_s: float,
+           figure_ids: tuple[int, ...] = ()) -> dict:
     labels = [j[0] for j in jobs(cfg)]
     summary = summarize(runs.records, labels)
     diffs = []
@@ -201,8 +202,7 @@ def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: di
             + f"\nRendering, detector and bookkeeping of the evaluator add {tm['simulator + evaluator']:.1f} ms per step.\n"
         )
     # this run's figures only (an earlier run into the same folder may have left others)
-    fig = set(cfg.figure_episodes or _figure_ids(episodes, cfg.figures))
-    figs = [figure_name(lab, e) for lab in labels if lab in cfg.figure_methods for e in episodes if e.episode_id in fig]
+    figs = [figure_name(lab, e) for lab in labels if lab in cfg.figure_methods for e in episodes if e.episode_id in figure_ids]
     figs = [n for n in figs if (Path(cfg.out) / "figures" / f"{n}.mp4").exists()]
     if figs:
         sections["Figures"] = "\n".join(f"- `figures/{n}.mp4` and `figures/{n}.png`" for n in figs)

@@ -39,12 +39,9 @@ def tv_room(kit):
 
 
 def cell_centres(nav):
-    g = nav.mapper.grid
-    n = nav.mapper.global_map.shape[1]
-    c = g.cell_size_m
-    x = g.origin_xy_m[0] + (np.arange(n) + 0.5) * c
-    y = g.origin_xy_m[1] + (np.arange(n) + 0.5) * c
-    return np.meshgrid(x, y)  # X[r, c], Y[r, c]
+    """World X[r, c], Y[r, c] of the global map's cell centres."""
+    xy = nav.mapper.grid.cell_center_m(*np.indices(nav.mapper.global_map.shape[1:]))
+    return xy[..., 0], xy[..., 1]
 
 
 def inside(X, Y, box, pad):
