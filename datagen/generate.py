@@ -9,6 +9,8 @@ Shard s explores house first_house + s of the split, or floor s of the scans in
 one worker. A shard holds `episodes_per_shard` episodes from random traversable start
 poses, each `steps_per_episode` steps of RandomExp (or FrontierExp, for a
 `frontier_fraction` of the episodes), with one sample every `sample_every_steps` steps.
+The ground truth measures to the findable instances of each target (`gt_targets`, see
+datagen.geodesic.findable_distance_maps): those the mapper's semantic band can record.
 A shard depends only on (seed, shard index, config), so the dataset is the same bit for
 bit whatever the number of workers or the backend. A run that is killed and started again
 skips the complete shards and rewrites the others whole (datagen/store.py).
@@ -35,7 +37,7 @@ import numpy as np
 from tqdm import tqdm
 
 from datagen.camera import Pose
-from datagen.geodesic import target_distance_maps
+from datagen.geodesic import findable_distance_maps, target_distance_maps
 from datagen.houses import GENERATOR_VERSION, SPLIT_SEEDS, generate_house_with_topdown, house_seed
 from datagen.scans import load_scan
 from datagen.scene import Scene
@@ -50,20 +52,28 @@ from navigator.mapper import MapperConfig, SemanticMapper
 from navigator.planner import PlannerConfig
 
 
+GT_TARGETS = ("findable", "all")
+
+
 @dataclass(frozen=True)
 class DataGenConfig:
     """Everything that decides the content of a dataset (recorded in the store)."""
 
     split: str = "train"
     first_house: int = 0  # shard s explores house first_house + s of the split
-    num_shards: int = 160
-    episodes_per_shard: int = 5
+    num_shards: int = 600  # 600 houses x 2 episodes x 25 samples = 30,000 samples
+    episodes_per_shard: int = 2
     steps_per_episode: int = 200
     sample_every_steps: int = 8  # K: at most 2 m of walking or 240 deg of turning between samples
     frontier_fraction: float = 0.3  # episodes driven by FrontierExp instead of RandomExp
     semantic_mode: str = "gt"  # "gt" or "detector" (the "-GT" ablation trains on gt)
     collision: str = "stop"
     seed: int = 0
+    # Which instances the ground truth measures to: "findable", those that reach at least
+    # `min_band_overlap_m` into the mapper's semantic band (the navigator can map only
+    # these, and its episodes and Oracle use the same rule), or "all" of them.
+    gt_targets: str = "findable"
+    min_band_overlap_m: float = 0.1
     # A directory of imported scans to explore instead of procedural houses (Matterport3D
     # .ply + .house pairs, or .glb/.gltf/.obj with a .labels.json sidecar): one shard per
     # floor, in sorted order. Empty: the procedural houses of `split`.
@@ -87,6 +97,10 @@ class DataGenConfig:
             n, what = stop - start, f"split {self.split!r}"
         if self.first_house < 0 or self.first_house + self.num_shards > n:
             raise ValueError(f"houses {self.first_house}..{self.first_house + self.num_shards - 1} exceed {what}")
+        if self.gt_targets not in GT_TARGETS:
+            raise ValueError(f"gt_targets must be one of {GT_TARGETS}, got {self.gt_targets!r}")
+        if self.min_band_overlap_m < 0:
+            raise ValueError(f"min_band_overlap_m must be >= 0, got {self.min_band_overlap_m}")
         SimConfig(semantic_mode=self.semantic_mode, collision=self.collision)  # validates both
 
     @property
@@ -146,7 +160,7 @@ class ShardResult:
 
 # The version of the sampling procedure (policies, planner, mapper): a store made by another
 # version is never resumed, since its shards would mix two procedures.
-DATAGEN_VERSION = "3"
+DATAGEN_VERSION = "4"
 
 # Data generation replans the FMM field at most every 8 steps unless the map changes
 # within reach (see PlannerConfig.replan_every_steps): exploration only needs coverage,
@@ -160,12 +174,22 @@ def _policy(rng: np.random.Generator, cfg: DataGenConfig):
     return RandomExp(RandomExpConfig(planner=_PLANNER))
 
 
+def ground_truth(cfg: DataGenConfig, scene: Scene, td: TopDownMaps, mapper_cfg: MapperConfig) -> np.ndarray:
+    """(6, H, W) distance to every instance of each target, or to the findable ones (in the
+    band of the mapper that makes the samples)."""
+    gt = target_distance_maps(scene, td)
+    if cfg.gt_targets == "all":
+        return gt
+    band = (mapper_cfg.obstacle_min_height_m, mapper_cfg.obstacle_max_height_m)
+    return findable_distance_maps(scene, td, band, cfg.min_band_overlap_m, gt)
+
+
 def generate_shard(cfg: DataGenConfig, shard: int, mapper_cfg: MapperConfig | None = None) -> ShardResult:
     """All samples of one shard, in memory (pure: no I/O)."""
     t0 = time.perf_counter()
     mcfg = mapper_cfg or MapperConfig()
     seed, scene, td = load_house(cfg, shard)
-    gt = target_distance_maps(scene, td)
+    gt = ground_truth(cfg, scene, td, mcfg)
     rng = np.random.default_rng([cfg.seed, shard])
     sim = Simulator(scene, td, SimConfig(semantic_mode=cfg.semantic_mode, collision=cfg.collision), rng=rng)
     mapper = SemanticMapper(mcfg)

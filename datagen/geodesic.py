@@ -113,6 +113,46 @@ def target_sources(scene: Scene, topdown: TopDownMaps, category: str) -> np.ndar
     return zero
 
 
+def findable_ids(scene: Scene, category: str, band_m: tuple[float, float], min_overlap_m: float) -> list[int]:
+    """Ids of the objects of `category` that reach at least `min_overlap_m` into the height
+    band `band_m` (low, high) in which a SemExp-style mapper records semantics. A plant on a
+    0.9 m counter or a tv hung above the camera lies outside the 0.25-0.89 m band: no map
+    ever shows it, so a navigator can neither be guided to it nor know it has found it."""
+    lo, hi = band_m
+    if not lo < hi:
+        raise ValueError(f"band_m must be (low, high) with low < high, got {band_m}")
+    if min_overlap_m < 0:
+        raise ValueError(f"min_overlap_m must be >= 0, got {min_overlap_m}")
+    return [o.object_id for o in scene.objects_of(category)
+            if min(o.bbox_max_m[2], hi) - max(o.bbox_min_m[2], lo) >= min_overlap_m]
+
+
+def findable_distance_maps(
+    scene: Scene,
+    topdown: TopDownMaps,
+    band_m: tuple[float, float],
+    min_overlap_m: float,
+    gt: np.ndarray | None = None,
+    config: TopDownConfig | None = None,
+    categories: tuple[str, ...] = TARGET_CATEGORIES,
+) -> np.ndarray:
+    """(len(categories), rows, cols) ground-truth distance to the findable instances of
+    each category (`findable_ids`) and what they stand on; +inf where a category has none.
+    `gt`, the distance to every instance (`target_distance_maps`), is reused for the
+    categories whose instances are all findable; without it they are computed."""
+    rows = []
+    for t, category in enumerate(categories):
+        ids = findable_ids(scene, category, band_m, min_overlap_m)
+        if len(ids) == len(scene.objects_of(category)):
+            rows.append(gt[t] if gt is not None else distance_map(target_sources(scene, topdown, category), topdown, config))
+            continue
+        sources = np.zeros(topdown.traversable.shape, bool)
+        for oid in sorted(set(ids) | set(supports_of(scene, ids))):
+            sources |= object_footprint(scene, oid, topdown.grid)
+        rows.append(distance_map(sources, topdown, config) if sources.any() else np.full(sources.shape, np.inf, np.float32))
+    return np.stack(rows).astype(np.float32, copy=False)
+
+
 def corner_bridges(mask: np.ndarray, allowed: np.ndarray) -> np.ndarray:
     """Cells that join diagonal-only neighbours of `mask` through one of their two shared
     side cells (the first `allowed` one). The FMM stencil is 4-neighbour, so without them

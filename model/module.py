@@ -24,6 +24,22 @@ from model.losses import (
 from model.network import DistanceUNet, UNetConfig
 
 
+LR_SCHEDULES = ("constant", "cosine")
+
+
+def lr_factor(step: int, schedule: str, warmup_steps: int, total_steps: int, min_fraction: float) -> float:
+    """Multiplier of the peak learning rate at optimiser step `step`: a linear warm-up over
+    `warmup_steps`, then constant, or a cosine from 1 down to `min_fraction` at
+    `total_steps` (held there after)."""
+    if step < warmup_steps:
+        return (step + 1) / warmup_steps
+    if schedule == "constant":
+        return 1.0
+    span = max(total_steps - warmup_steps, 1)
+    t = min(max(step - warmup_steps, 0) / span, 1.0)
+    return min_fraction + (1.0 - min_fraction) * 0.5 * (1.0 + math.cos(math.pi * t))
+
+
 class DistanceModel(L.LightningModule):
     def __init__(
         self,
@@ -33,6 +49,9 @@ class DistanceModel(L.LightningModule):
         max_distance_m: float = 12.0,
         lr: float = 1e-3,
         weight_decay: float = 0.0,
+        lr_schedule: str = "constant",
+        warmup_steps: int = 0,
+        min_lr_fraction: float = 0.05,
         channels_last: bool = True,
         frontier_radius_m: float = 1.0,
         log_images: bool = True,
@@ -44,6 +63,10 @@ class DistanceModel(L.LightningModule):
         self.metric_partition = validate_partition(DEFAULT_PARTITION_M) if regression else self.partition
         if max_distance_m <= 0 or lr <= 0:
             raise ValueError(f"max_distance_m and lr must be > 0, got {max_distance_m}, {lr}")
+        if lr_schedule not in LR_SCHEDULES:
+            raise ValueError(f"lr_schedule must be one of {LR_SCHEDULES}, got {lr_schedule!r}")
+        if warmup_steps < 0 or not 0 <= min_lr_fraction <= 1:
+            raise ValueError(f"need warmup_steps >= 0 and 0 <= min_lr_fraction <= 1, got {warmup_steps}, {min_lr_fraction}")
         nb = 0 if regression else len(self.partition)
         self.net = DistanceUNet(UNetConfig(num_bins=nb, width=width))
         if channels_last:
@@ -140,7 +163,20 @@ class DistanceModel(L.LightningModule):
         self._epoch_metrics("test")
 
     def configure_optimizers(self):
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        opt = torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        h = self.hparams
+        if h.lr_schedule == "constant" and h.warmup_steps == 0:
+            return opt
+        total = float(self.trainer.estimated_stepping_batches) if self.trainer is not None else 0.0
+        if h.lr_schedule == "cosine" and not 0 < total < math.inf:
+            raise ValueError(
+                "lr_schedule 'cosine' needs a finite number of steps: set trainer.max_steps "
+                f"(or max_epochs), got an estimate of {total}"
+            )
+        total = int(total) if math.isfinite(total) else 0  # a constant schedule with warm-up needs no end
+        factor = lambda step: lr_factor(step, h.lr_schedule, h.warmup_steps, total, h.min_lr_fraction)  # noqa: E731
+        sched = torch.optim.lr_scheduler.LambdaLR(opt, factor)
+        return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step", "name": "lr"}}
 
     def export(self, folder: str | Path, provenance: dict | None = None) -> Path:
         net = DistanceUNet(self.net.config)

@@ -28,10 +28,11 @@ from pathlib import Path
 import numpy as np
 
 from datagen.categories import TARGET_CATEGORIES
-from datagen.geodesic import distance_map, supports_of, target_distance_maps
+from datagen.geodesic import findable_distance_maps as findable_gt
+from datagen.geodesic import findable_ids, target_distance_maps
 from datagen.houses import SPLIT_SEEDS, generate_house_with_topdown, house_seed
 from datagen.scene import Scene
-from datagen.topdown import TopDownMaps, object_footprint
+from datagen.topdown import TopDownMaps
 from navigator.mapper import MapperConfig
 
 
@@ -79,27 +80,22 @@ def load_house(seed: int) -> tuple[Scene, TopDownMaps, np.ndarray]:
     return scene, td, target_distance_maps(scene, td)
 
 
+def semantic_band_m(mapper: MapperConfig | None = None) -> tuple[float, float]:
+    """The mapper's semantic height band (low, high), metres above the floor."""
+    m = mapper or MapperConfig()
+    return (m.obstacle_min_height_m, m.obstacle_max_height_m)
+
+
 def findable(scene: Scene, category: str, min_band_overlap_m: float, mapper: MapperConfig | None = None) -> list[int]:
     """Object ids of `category` that reach >= min_band_overlap_m into the semantic band."""
-    m = mapper or MapperConfig()
-    lo, hi = m.obstacle_min_height_m, m.obstacle_max_height_m
-    return [o.object_id for o in scene.objects_of(category) if min(o.bbox_max_m[2], hi) - max(o.bbox_min_m[2], lo) >= min_band_overlap_m]
+    return findable_ids(scene, category, semantic_band_m(mapper), min_band_overlap_m)
 
 
 def findable_distance_maps(cfg: SuiteConfig, scene: Scene, td: TopDownMaps, gt: np.ndarray) -> np.ndarray:
     """(6, H, W) ground-truth distance to the findable instances of each target (and what
     they stand on, as datagen.geodesic.target_sources); inf where a category has none. A
     category whose instances are all findable keeps its row of `gt`."""
-    out = gt.copy()
-    for t, category in enumerate(TARGET_CATEGORIES):
-        ids = findable(scene, category, cfg.min_band_overlap_m)
-        if len(ids) == len(scene.objects_of(category)):
-            continue
-        sources = np.zeros(td.traversable.shape, bool)
-        for oid in sorted(set(ids) | set(supports_of(scene, ids))):
-            sources |= object_footprint(scene, oid, td.grid)
-        out[t] = distance_map(sources, td) if sources.any() else np.inf
-    return out
+    return findable_gt(scene, td, semantic_band_m(), cfg.min_band_overlap_m, gt)
 
 
 def house_episodes(cfg: SuiteConfig, index: int, scene: Scene, td: TopDownMaps, gt: np.ndarray, next_goal: int) -> tuple[list[EpisodeSpec], int]:

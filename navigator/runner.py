@@ -4,7 +4,7 @@ suite driver, the command line and the report are in navigator/evaluate.py.
 
 Methods (table II of the paper): RandomExp, FrontierExp, Ours-PP, Ours-CF, Ours-DEF (the
 door classifier is the world's door masks, an oracle) and Oracle (CF on the ground-truth
-distance). Each runs with the simulated detector and, as the "-GT" rows, with ground-truth
+distance to the findable instances, what the model is trained to predict). Each runs with the simulated detector and, as the "-GT" rows, with ground-truth
 semantics. Every method goes for the goal once it is on its map and calls STOP itself; an
 episode ends at STOP or after max_steps (500). Success: STOP with the ground-truth geodesic
 distance to the nearest goal object <= 1 m; SPL: success x l / max(l, p), l from
@@ -31,7 +31,7 @@ from navigator.actions import STOP
 from navigator.agent import Navigator, NavigatorConfig
 from navigator.distance import ModelDistance, OracleDistance
 from navigator.doors import OracleDoorClassifier
-from navigator.episodes import EpisodeSpec, SuiteConfig, load_house
+from navigator.episodes import EpisodeSpec, SuiteConfig, findable_distance_maps, load_house
 from navigator.frontier import near_frontier_mask
 
 # row label -> navigator strategy; "Ours-*" use the export, "Oracle" the ground truth
@@ -85,15 +85,19 @@ class Runs:
 
 
 def run_episode(nav: Navigator, sim: Simulator, spec: EpisodeSpec, gt: np.ndarray, suite: SuiteConfig,
-                confusion: np.ndarray | None = None, confusion_every: int = 10, frames: list | None = None) -> dict:
-    """One episode; returns its record (success, SPL, steps, path length, time)."""
+                confusion: np.ndarray | None = None, confusion_every: int = 10, frames: list | None = None,
+                target_gt: np.ndarray | None = None) -> dict:
+    """One episode; returns its record (success, SPL, steps, path length, time). Success is
+    judged on `gt` (every instance counts); table I's confusion compares the prediction
+    with `target_gt` (default `gt`), the distance the model is trained to predict (to the
+    findable instances)."""
     t0 = time.perf_counter()
     nav.reset(spec.goal)
     obs = sim.reset(Pose(*spec.start))
     td = sim.topdown
     path_m, steps, stopped = 0.0, 0, False
     prev = obs.pose
-    oracle = OracleDistance(gt, td.grid) if confusion is not None else None
+    oracle = OracleDistance(gt if target_gt is None else target_gt, td.grid) if confusion is not None else None
     trail: list[tuple[float, float]] = []
     while steps < suite.max_steps:
         action = nav.act(obs)
@@ -195,12 +199,14 @@ def figure_name(label: str, spec: EpisodeSpec) -> str:
 
 def run_house(cfg: EvalConfig, house_seed: int, episodes: list[EpisodeSpec], figure_ids: tuple[int, ...] = ()) -> Runs:
     scene, td, gt = load_house(house_seed)
+    # the Oracle and table I use the distance to the findable instances, as the training data do
+    target_gt = findable_distance_maps(cfg.suite, scene, td, gt)
     runs = Runs()
     doors = OracleDoorClassifier(td)
     for label, strategy, sem, export in jobs(cfg):
         ncfg = replace(cfg.navigator, strategy=strategy)
         if strategy == "oracle":
-            nav = Navigator(ncfg, OracleDistance(gt, td.grid))
+            nav = Navigator(ncfg, OracleDistance(target_gt, td.grid))
         elif export is not None:
             nav = Navigator(ncfg, _model(export, ncfg.bin_value), doors if strategy == "def" else None)
         else:
@@ -215,7 +221,7 @@ def run_house(cfg: EvalConfig, house_seed: int, episodes: list[EpisodeSpec], fig
                 nb = len(nav.distance.partition_m)
                 conf = runs.confusion.setdefault(conf_key, np.zeros((nb, nb), np.int64))
             frames = [] if figure else None
-            rec = run_episode(nav, sim, spec, gt, cfg.suite, conf, cfg.confusion_every_steps, frames)
+            rec = run_episode(nav, sim, spec, gt, cfg.suite, conf, cfg.confusion_every_steps, frames, target_gt)
             rec.update(method=label, semantics=sem, strategy=strategy)
             runs.records.append(rec)
             if label == "Ours-CF":  # table IV

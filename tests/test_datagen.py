@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 import zarr
 
-from datagen.generate import DataGenConfig, generate_shard, run
-from datagen.geodesic import target_distance_maps
+from datagen.generate import DataGenConfig, generate_shard, ground_truth, run
+from datagen.geodesic import findable_distance_maps, findable_ids, target_distance_maps
 from datagen.houses import generate_house_with_topdown, house_seed
 from datagen.inspect_store import bin_histograms, complete_indices, describe, sample_grid_png
 from datagen.store import FORMAT_VERSION, HouseGTCache, crop_gt, open_store, unpack_maps
@@ -70,7 +70,8 @@ def test_local_gt_is_the_crop_of_the_house_ground_truth_under_the_map(tiny_store
     i = 1
     seed = int(root["house"][i])
     scene, td = generate_house_with_topdown(seed)
-    fresh = target_distance_maps(scene, td)
+    band = (MapperConfig().obstacle_min_height_m, MapperConfig().obstacle_max_height_m)
+    fresh = findable_distance_maps(scene, td, band, TINY.min_band_overlap_m)  # the default gt_targets
     local = cache.local_gt(seed, root["window_rc"][i])
     assert local.shape == (6, 240, 240)
     wr, wc = root["window_rc"][i]
@@ -262,3 +263,51 @@ def test_scene_directory_errors_name_it(tmp_path):
     empty.mkdir()
     with pytest.raises(ValueError, match="no scans in .*empty"):
         DataGenConfig(scenes_dir=str(empty), num_shards=1)
+
+
+def _counter_room(kit, with_counter_plant: bool = True):
+    kit.floor(-3.0, -1.0, 3.0, 1.0)
+    counter = kit.obj(None, (-2.0, 0.0), (1.0, 0.6, 0.9), kind="counter")
+    if with_counter_plant:  # wholly above the 0.25 .. 0.89 m band
+        kit.obj("potted plant", (-2.0, 0.0), (0.2, 0.2, 0.3), z0=0.9, support=counter, kind="small_plant")
+        kit.obj("tv", (0.0, -0.9), (0.8, 0.08, 0.5), z0=1.2, kind="tv")  # hung on the wall, above the band
+    kit.obj("potted plant", (2.5, 0.0), (0.4, 0.4, 1.0), kind="potted_plant")
+    kit.obj("chair", (0.0, 0.7), (0.45, 0.45, 0.9))
+    return kit.build()
+
+
+def test_ground_truth_measures_to_the_findable_instances(scene_kit):
+    """The default training ground truth counts only the instances a mapper can record (in
+    its semantic band): the counter plant is no target, the floor plant is; the tv hung
+    above the band leaves no tv at all. Checked against the plain ground truth of the same
+    room without them; gt_targets="all" keeps every instance."""
+    from datagen.topdown import compute_topdown
+
+    scene = _counter_room(scene_kit())
+    td = compute_topdown(scene)
+    plain = _counter_room(scene_kit(), with_counter_plant=False)
+    want = target_distance_maps(plain, compute_topdown(plain))
+    mcfg = MapperConfig()
+    got = ground_truth(DataGenConfig(), scene, td, mcfg)
+    p, tv = TARGET_INDEX["potted plant"], TARGET_INDEX["tv"]
+    np.testing.assert_allclose(got[p], want[p], atol=1e-5)
+    np.testing.assert_array_equal(got[TARGET_INDEX["chair"]], want[TARGET_INDEX["chair"]])
+    assert np.isinf(got[tv]).all() and got.dtype == np.float32
+    every = ground_truth(DataGenConfig(gt_targets="all"), scene, td, mcfg)
+    np.testing.assert_array_equal(every, target_distance_maps(scene, td))
+    assert np.isfinite(every[tv]).any() and (every[p] < got[p] - 1.0).any()  # the counter plant is nearer
+    # the band follows the mapper: a camera raised to 1.5 m sees the counter plant and the tv
+    from datagen.camera import CameraConfig
+
+    tall_cam = MapperConfig(camera=CameraConfig(height_m=1.5))
+    np.testing.assert_array_equal(ground_truth(DataGenConfig(), scene, td, tall_cam), every)
+    assert len(findable_ids(scene, "potted plant", (0.25, 0.89), 0.1)) == 1
+
+
+def test_ground_truth_options_are_validated():
+    with pytest.raises(ValueError, match="gt_targets"):
+        DataGenConfig(gt_targets="some")
+    with pytest.raises(ValueError, match="min_band_overlap_m"):
+        DataGenConfig(min_band_overlap_m=-0.1)
+    with pytest.raises(ValueError, match="band_m"):
+        findable_ids(None, "chair", (0.9, 0.25), 0.1)

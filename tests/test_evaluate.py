@@ -276,3 +276,40 @@ def test_unknown_figure_episode_is_refused_before_any_run(tiny_export_eval, tmp_
     with pytest.raises(ValueError, match=r"figure episodes \[99\]"):
         evaluate(cfg, progress=False)
     assert not (tmp_path / "figs" / "results.json").exists()
+
+
+def test_the_oracle_is_not_lured_to_a_goal_no_map_can_show(scene_kit):
+    """A corridor with a plant on a 0.9 m counter 1.4 m behind the start (out of view) and a
+    floor plant 6.9 m ahead, beyond the depth range. The Oracle on the distance to the findable plant (what
+    run_house gives it, and what the model is trained on) walks to the floor plant and
+    stops there; on the distance to every plant it first walks to the counter, where the
+    plant never appears on its map, and its path is longer."""
+    from datagen.simulator import SimConfig, Simulator
+    from navigator.agent import Navigator, NavigatorConfig
+    from navigator.distance import OracleDistance
+    from navigator.runner import run_episode
+
+    kit = scene_kit()
+    kit.floor(-5.0, -0.8, 5.0, 0.8)
+    for x0, y0, x1, y1 in ((-5.12, -0.92, 5.12, -0.8), (-5.12, 0.8, 5.12, 0.92), (-5.12, -0.8, -5.0, 0.8), (5.0, -0.8, 5.12, 0.8)):
+        kit.wall(x0, y0, x1, y1)
+    counter = kit.obj(None, (-4.5, 0.0), (1.0, 0.6, 0.9), kind="counter")
+    kit.obj("potted plant", (-4.5, 0.0), (0.2, 0.2, 0.3), z0=0.9, support=counter, kind="small_plant")
+    kit.obj("potted plant", (4.5, 0.0), (0.4, 0.4, 1.0), kind="potted_plant")
+    scene = kit.build("corridor")
+    td = compute_topdown(scene)
+    gt = target_distance_maps(scene, td)
+    near = findable_distance_maps(SUITE, scene, td, gt)
+    start = (-2.6, 0.0, 0.0)
+    r, c = td.grid.cell_index(np.array(start[:2]))
+    p = target_index("potted plant")
+    assert gt[p, r, c] < 2.5 < near[p, r, c]
+    spec = EpisodeSpec(0, 0, "potted plant", start, float(near[p, r, c]) - SUITE.success_distance_m)
+    records = {}
+    for name, dist in (("findable", near), ("all", gt)):
+        nav = Navigator(NavigatorConfig(strategy="oracle"), OracleDistance(dist, td.grid))
+        sim = Simulator(scene, td, SimConfig(semantic_mode="gt"), rng=np.random.default_rng(0))
+        records[name] = run_episode(nav, sim, spec, gt, SUITE)
+    found = records["findable"]
+    assert found["success"] and found["path_m"] < spec.geodesic_m + 3.0
+    assert records["all"]["path_m"] > found["path_m"] + 1.0  # the walk back toward the counter

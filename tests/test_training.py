@@ -278,3 +278,39 @@ def test_export_ckpt_exports_a_checkpoint_with_fresh_validation_metrics(tiny_mod
     assert math.isfinite(cfg.provenance["metrics"]["val_loss"])
     with pytest.raises(FileNotFoundError, match="no.ckpt"):
         export_checkpoint(tmp_path / "no.ckpt", tmp_path / "exp2")
+
+
+def test_lr_factor_warms_up_then_follows_the_cosine():
+    from model.module import lr_factor
+
+    assert lr_factor(0, "cosine", 4, 104, 0.05) == pytest.approx(0.25)
+    assert lr_factor(3, "cosine", 4, 104, 0.05) == pytest.approx(1.0)
+    assert lr_factor(4, "cosine", 4, 104, 0.05) == pytest.approx(1.0)
+    assert lr_factor(54, "cosine", 4, 104, 0.05) == pytest.approx(0.05 + 0.95 * 0.5)  # half way
+    assert lr_factor(104, "cosine", 4, 104, 0.05) == pytest.approx(0.05)
+    assert lr_factor(500, "cosine", 4, 104, 0.05) == pytest.approx(0.05)  # held after the end
+    values = [lr_factor(s, "cosine", 4, 104, 0.05) for s in range(4, 105)]
+    assert all(a >= b for a, b in zip(values, values[1:]))
+    assert lr_factor(2, "constant", 4, 104, 0.05) == pytest.approx(0.75) and lr_factor(50, "constant", 4, 104, 0.05) == 1.0
+
+
+def test_cosine_schedule_reaches_its_floor_at_max_steps(tiny_model_store, tmp_path):
+    """A fit of 4 steps (2 epochs of 2 batches) with lr 1e-2: the learning rate the optimiser
+    ends with is 5% of the peak, and the logged lr falls step by step."""
+    cli = main(args=fit_args(tiny_model_store, tmp_path, "--model.lr=1e-2", "--model.lr_schedule=cosine",
+                             "--trainer.max_epochs=2", "--trainer.max_steps=4", "--trainer.num_sanity_val_steps=0",
+                             "--trainer.callbacks=lightning.pytorch.callbacks.LearningRateMonitor",
+                             "--trainer.callbacks.logging_interval=step"))
+    assert cli.trainer.global_step == 4
+    assert cli.trainer.optimizers[0].param_groups[0]["lr"] == pytest.approx(1e-2 * 0.05)
+    (csv_path,) = tmp_path.glob("lightning_logs/version_*/metrics.csv")
+    lrs = [float(r["lr"]) for r in read_csv(csv_path) if r.get("lr")]
+    assert len(lrs) == 4 and lrs[0] == pytest.approx(1e-2) and all(a > b for a, b in zip(lrs, lrs[1:]))
+
+
+def test_cosine_schedule_without_a_step_count_is_refused(tiny_model_store, tmp_path):
+    with pytest.raises(ValueError, match="max_steps"):
+        main(args=fit_args(tiny_model_store, tmp_path, "--model.lr_schedule=cosine", "--trainer.max_epochs=-1",
+                           "--trainer.max_steps=-1", "--trainer.max_time=00:00:00:05"))
+    with pytest.raises(ValueError, match="lr_schedule"):
+        DistanceModel(lr_schedule="step")

@@ -6,9 +6,10 @@ trainer:
   devices: 1
   precision: bf16-mixed     # measured faster than fp32 on this CPU (make bench-train)
   max_epochs: 2
-  max_time: "00:00:50:00"   # `make train` stays within an hour on 2 cores, validation included
+  max_steps: 4000           # 32,000 samples, 1.2 epochs of the 27,000 training samples: ~1 h on 2 cores
+  max_time: "00:01:10:00"   # a guard; the cosine schedule ends at max_steps
   log_every_n_steps: 20
-  val_check_interval: 250   # train batches between validations (the time limit may end an epoch)
+  val_check_interval: 500   # train batches between validations
   limit_val_batches: 60     # 480 validation samples from the held-out houses
   default_root_dir: data/runs/default
   logger:
@@ -17,13 +18,17 @@ trainer:
     - class_path: lightning.pytorch.loggers.CSVLogger
       init_args: {save_dir: data/runs/default, name: csv}
   callbacks:
+    - class_path: lightning.pytorch.callbacks.LearningRateMonitor
+      init_args: {logging_interval: step}
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
       init_args: {monitor: val_loss, save_last: true, save_top_k: 1, filename: "best-{epoch}-{step}"}
 model:
   width: 16
   partition_m: [1.0, 2.0, 4.0, 8.0, .inf]
   regression: false
-  lr: 1.0e-3                # 20 k samples: the paper's 1e-5 is for 1.2 M and barely moves here
+  lr: 1.0e-3                # peak; 30 k samples: the paper's 1e-5 is for 1.2 M and barely moves here
+  lr_schedule: cosine       # warm-up, then a cosine down to 5% of the peak at max_steps
+  warmup_steps: 100
   channels_last: true
 data:
   stores: [data/datasets/default]
