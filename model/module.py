@@ -73,6 +73,7 @@ class DistanceModel(L.LightningModule):
             self.net = self.net.to(memory_format=torch.channels_last)
         self.register_buffer("weights", bin_weights(max(nb, 2)), persistent=False)
         self._conf: torch.Tensor | None = None
+        self.validated_at_step: int | None = None
         self._abs_err = [0.0, 0.0]
         self._panel: dict | None = None
 
@@ -158,6 +159,8 @@ class DistanceModel(L.LightningModule):
 
     def on_validation_epoch_end(self) -> None:
         self._epoch_metrics("val")
+        if self.trainer is not None and not self.trainer.sanity_checking:
+            self.validated_at_step = int(self.global_step)  # the step whose weights the val metrics describe
 
     def on_test_epoch_end(self) -> None:
         self._epoch_metrics("test")

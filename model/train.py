@@ -33,12 +33,21 @@ class DistanceCLI(LightningCLI):
 
     def after_fit(self) -> None:
         folder = self.config[self.subcommand].get("export_dir")
-        if not folder or not self.trainer.is_global_zero:
+        if not folder:
+            return
+        has_val = self.trainer.limit_val_batches != 0 and len(getattr(self.datamodule, "val_set", ())) > 0
+        if has_val and self.model.validated_at_step != self.trainer.global_step:
+            # the run stopped between two validations (max_steps or max_time inside an
+            # interval): validate the weights that are exported, so that their metrics are
+            # theirs (on every rank, as validation is collective under DDP)
+            self.trainer.validate(self.model, datamodule=self.datamodule, verbose=False)
+        if not self.trainer.is_global_zero:
             return
         metrics = {k: float(v) for k, v in self.trainer.callback_metrics.items() if torch.is_tensor(v) and v.numel() == 1}
         provenance = {
             "command": " ".join(["python -m model.train", *sys.argv[1:]]),
             "global_step": int(self.trainer.global_step),
+            "metrics_at_step": self.model.validated_at_step,
             "epochs": int(self.trainer.current_epoch),
             "seconds": round(time.time() - self._t0, 1),
             "hardware": f"{platform.processor() or platform.machine()}, {torch.get_num_threads()} threads"

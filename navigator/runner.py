@@ -31,7 +31,7 @@ from navigator.actions import STOP
 from navigator.agent import Navigator, NavigatorConfig
 from navigator.distance import ModelDistance, OracleDistance
 from navigator.doors import OracleDoorClassifier
-from navigator.episodes import EpisodeSpec, SuiteConfig, findable_distance_maps, load_house
+from navigator.episodes import EpisodeSpec, SuiteConfig, findable_distance_maps, load_house, semantic_band_m
 from navigator.frontier import near_frontier_mask
 
 # row label -> navigator strategy; "Ours-*" use the export, "Oracle" the ground truth
@@ -69,6 +69,13 @@ class EvalConfig:
             raise ValueError(f"unknown semantics {bad}; expected some of {list(SEMANTICS)}")
         if self.workers < 1 or self.confusion_every_steps < 1 or self.figures < 0:
             raise ValueError("need workers >= 1, confusion_every_steps >= 1, figures >= 0")
+        band, suite_band = semantic_band_m(self.navigator.mapper), semantic_band_m()
+        if not np.allclose(band, suite_band):
+            raise ValueError(
+                f"the navigator's mapper records semantics in {band[0]:.2f}..{band[1]:.2f} m, but the suite's "
+                f"findable goals and the training ground truth assume the default band "
+                f"{suite_band[0]:.2f}..{suite_band[1]:.2f} m: episodes would target objects this map cannot show"
+            )
 
 
 def episode_seed(spec: EpisodeSpec, label: str) -> int:

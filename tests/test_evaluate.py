@@ -180,6 +180,19 @@ def test_suite_config_validation():
             SuiteConfig(**bad)
 
 
+def test_a_navigator_band_other_than_the_suites_is_refused():
+    """Findable goals assume the default semantic band: a navigator whose camera sits at
+    1.2 m would be scored on episodes picked for another map."""
+    from datagen.camera import CameraConfig
+    from navigator.agent import NavigatorConfig
+    from navigator.mapper import MapperConfig
+
+    nav = NavigatorConfig(mapper=MapperConfig(camera=CameraConfig(height_m=1.2)))
+    with pytest.raises(ValueError, match=r"0\.25\.\.1\.21 m.*0\.25\.\.0\.89 m"):
+        EvalConfig(navigator=nav)
+    EvalConfig(navigator=NavigatorConfig())  # the default band is fine
+
+
 # -- evaluate end to end -------------------------------------------------------------------
 def eval_config(export, out, workers):
     return EvalConfig(

@@ -314,3 +314,25 @@ def test_cosine_schedule_without_a_step_count_is_refused(tiny_model_store, tmp_p
                            "--trainer.max_steps=-1", "--trainer.max_time=00:00:00:05"))
     with pytest.raises(ValueError, match="lr_schedule"):
         DistanceModel(lr_schedule="step")
+
+
+def test_export_metrics_describe_the_exported_weights(tiny_model_store, tmp_path):
+    """A run that stops between two validations (max_steps 3 inside the second epoch of 2
+    batches) is validated once more before the export: the export's metrics are those of
+    its own weights at step 3, the same as a fresh validation of the export."""
+    import lightning as L
+
+    from model.datamodule import DistanceDataModule
+
+    cli = main(args=fit_args(tiny_model_store, tmp_path, "--trainer.max_epochs=2", "--trainer.max_steps=3",
+                             "--trainer.num_sanity_val_steps=0", "--trainer.precision=32", f"--export_dir={tmp_path / 'export'}"))
+    assert cli.trainer.global_step == 3
+    net, cfg = load_export(tmp_path / "export")
+    assert cfg.provenance["global_step"] == 3 and cfg.provenance["metrics_at_step"] == 3
+    fresh = DistanceModel(width=4)
+    fresh.net.load_state_dict(net.state_dict())
+    dm = DistanceDataModule(stores=[str(tiny_model_store)], num_workers=0, batch_size=1, pin_memory=False)
+    trainer = L.Trainer(accelerator="cpu", devices=1, limit_val_batches=1.0, logger=False, enable_checkpointing=False,
+                        enable_progress_bar=False, enable_model_summary=False)
+    trainer.validate(fresh, datamodule=dm, verbose=False)
+    assert cfg.provenance["metrics"]["val_loss"] == pytest.approx(float(trainer.callback_metrics["val_loss"]), rel=1e-4)
