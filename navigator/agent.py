@@ -87,6 +87,11 @@ class NavigatorConfig:
     # from the floor and no method can stop at it.
     support_reach_m: float = 0.45
     collision_min_move_m: float = 0.05
+    # Turns in place (TURN_LEFT, 30 deg each) at the start of an episode before any
+    # strategy acts, for every method alike: 11 turns show the whole circle around the start
+    # (79 deg of view per frame), so the first mid-term goal is chosen on a map of all
+    # directions rather than a 79 deg cone. A goal seen meanwhile ends the turning. 0: none.
+    look_around_turns: int = 11
     seed: int = 0  # RandomExp's fallback draws its first corner from this
     mapper: MapperConfig = field(default_factory=MapperConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
@@ -100,6 +105,8 @@ class NavigatorConfig:
             raise ValueError(f"bin_value must be one of {BIN_VALUES}, got {self.bin_value!r}")
         if self.predict_every_steps < 1 or self.min_target_cells < 1 or self.target_min_votes < 1:
             raise ValueError("predict_every_steps, min_target_cells and target_min_votes must be >= 1")
+        if self.look_around_turns < 0:
+            raise ValueError(f"look_around_turns must be >= 0, got {self.look_around_turns}")
         if not 0 <= self.target_min_vote_fraction <= 1:
             raise ValueError(f"target_min_vote_fraction must be in [0, 1], got {self.target_min_vote_fraction}")
         if not 0 < self.door_sector_deg <= 360 or not 0 <= self.door_threshold <= 1:
@@ -342,6 +349,9 @@ class Navigator:
                 return res.action
             self.ignored |= target  # seen but not reachable: keep exploring
             self.planner.reset_goal()
+        if self.step < self.config.look_around_turns:
+            self.mode = "look around"
+            return TURN_LEFT
         strategy = self.config.strategy
         xo = ExplorationObs(
             obstacle=obstacle, explored=explored, agent_rc=rc, heading_deg=hd, step=self.step,

@@ -320,7 +320,8 @@ def test_the_oracle_is_not_lured_to_a_goal_no_map_can_show(scene_kit):
     spec = EpisodeSpec(0, 0, "potted plant", start, float(near[p, r, c]) - SUITE.success_distance_m)
     records = {}
     for name, dist in (("findable", near), ("all", gt)):
-        nav = Navigator(NavigatorConfig(strategy="oracle"), OracleDistance(dist, td.grid))
+        # no look-around: it would show the counter end before the first goal is chosen
+        nav = Navigator(NavigatorConfig(strategy="oracle", look_around_turns=0), OracleDistance(dist, td.grid))
         sim = Simulator(scene, td, SimConfig(semantic_mode="gt"), rng=np.random.default_rng(0))
         records[name] = run_episode(nav, sim, spec, gt, SUITE)
     found = records["findable"]

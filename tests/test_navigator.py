@@ -708,3 +708,34 @@ def test_oracle_door_classifier(house):
     assert found >= 3, "too few poses without a door in view in this house"
     # no valid depth: 0
     assert doors(None, np.zeros((H, W), np.float32), Pose(0.0, 0.0, 0.0)) == 0.0
+
+
+@pytest.mark.parametrize("turns", [11, 0])
+def test_look_around_turns_in_place_first_unless_the_goal_is_seen(house, episodes, turns):
+    """The first `look_around_turns` actions turn left in place (the agent stays on its
+    cell and sees all around), unless the goal shows up on the map, which ends the turning;
+    then the strategy drives. With 0 the strategy acts from the first step."""
+    _, eps = episodes
+    for spec in eps:
+        nav = Navigator(NavigatorConfig(strategy="oracle", look_around_turns=turns), OracleDistance(house.gt, house.td.grid))
+        sim = gt_sim(house)
+        nav.reset(spec.goal)
+        obs = sim.reset(Pose(*spec.start))
+        modes, actions, poses = [], [], [obs.pose]
+        for _ in range(turns + 3):
+            a = nav.act(obs)
+            modes.append(nav.mode)
+            actions.append(a)
+            if a == STOP:
+                break
+            obs = sim.step(a)
+            poses.append(obs.pose)
+        looking = [m == "look around" for m in modes]
+        k = looking.index(False) if False in looking else len(looking)
+        assert k <= turns and not any(looking[k:])
+        assert all(a == TURN_LEFT for a in actions[:k])
+        assert all(math.isclose(p.x_m, spec.start[0]) and math.isclose(p.y_m, spec.start[1]) for p in poses[: k + 1])
+        if k < turns:  # stopped turning early: the goal is on the map
+            assert nav.target_mask().any() and modes[k] in ("target", "stop")
+    with pytest.raises(ValueError, match="look_around_turns"):
+        NavigatorConfig(look_around_turns=-1)
