@@ -180,8 +180,7 @@ def ground_truth(cfg: DataGenConfig, scene: Scene, td: TopDownMaps, mapper_cfg: 
     gt = target_distance_maps(scene, td)
     if cfg.gt_targets == "all":
         return gt
-    band = (mapper_cfg.obstacle_min_height_m, mapper_cfg.obstacle_max_height_m)
-    return findable_distance_maps(scene, td, band, cfg.min_band_overlap_m, gt)
+    return findable_distance_maps(scene, td, mapper_cfg.semantic_band_m, cfg.min_band_overlap_m, gt)
 
 
 def generate_shard(cfg: DataGenConfig, shard: int, mapper_cfg: MapperConfig | None = None) -> ShardResult:

@@ -80,22 +80,16 @@ def load_house(seed: int) -> tuple[Scene, TopDownMaps, np.ndarray]:
     return scene, td, target_distance_maps(scene, td)
 
 
-def semantic_band_m(mapper: MapperConfig | None = None) -> tuple[float, float]:
-    """The mapper's semantic height band (low, high), metres above the floor."""
-    m = mapper or MapperConfig()
-    return (m.obstacle_min_height_m, m.obstacle_max_height_m)
-
-
 def findable(scene: Scene, category: str, min_band_overlap_m: float, mapper: MapperConfig | None = None) -> list[int]:
     """Object ids of `category` that reach >= min_band_overlap_m into the semantic band."""
-    return findable_ids(scene, category, semantic_band_m(mapper), min_band_overlap_m)
+    return findable_ids(scene, category, (mapper or MapperConfig()).semantic_band_m, min_band_overlap_m)
 
 
 def findable_distance_maps(cfg: SuiteConfig, scene: Scene, td: TopDownMaps, gt: np.ndarray) -> np.ndarray:
     """(6, H, W) ground-truth distance to the findable instances of each target (and what
     they stand on, as datagen.geodesic.target_sources); inf where a category has none. A
     category whose instances are all findable keeps its row of `gt`."""
-    return findable_gt(scene, td, semantic_band_m(), cfg.min_band_overlap_m, gt)
+    return findable_gt(scene, td, MapperConfig().semantic_band_m, cfg.min_band_overlap_m, gt)
 
 
 def house_episodes(cfg: SuiteConfig, index: int, scene: Scene, td: TopDownMaps, gt: np.ndarray, next_goal: int) -> tuple[list[EpisodeSpec], int]:

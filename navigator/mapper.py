@@ -74,6 +74,12 @@ class MapperConfig:
     def obstacle_max_height_m(self) -> float:
         return self.camera.height_m + self.obstacle_above_camera_m
 
+    @property
+    def semantic_band_m(self) -> tuple[float, float]:
+        """(low, high) metres above the floor: the band whose points mark obstacles and
+        semantics (what a goal must reach into to be findable)."""
+        return (self.obstacle_min_height_m, self.obstacle_max_height_m)
+
 
 class SemanticMapper:
     def __init__(self, config: MapperConfig | None = None):

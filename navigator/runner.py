@@ -31,8 +31,9 @@ from navigator.actions import STOP
 from navigator.agent import Navigator, NavigatorConfig
 from navigator.distance import ModelDistance, OracleDistance
 from navigator.doors import OracleDoorClassifier
-from navigator.episodes import EpisodeSpec, SuiteConfig, findable_distance_maps, load_house, semantic_band_m
+from navigator.episodes import EpisodeSpec, SuiteConfig, findable_distance_maps, load_house
 from navigator.frontier import near_frontier_mask
+from navigator.mapper import MapperConfig
 
 # row label -> navigator strategy; "Ours-*" use the export, "Oracle" the ground truth
 METHODS: dict[str, str] = {
@@ -69,7 +70,7 @@ class EvalConfig:
             raise ValueError(f"unknown semantics {bad}; expected some of {list(SEMANTICS)}")
         if self.workers < 1 or self.confusion_every_steps < 1 or self.figures < 0:
             raise ValueError("need workers >= 1, confusion_every_steps >= 1, figures >= 0")
-        band, suite_band = semantic_band_m(self.navigator.mapper), semantic_band_m()
+        band, suite_band = self.navigator.mapper.semantic_band_m, MapperConfig().semantic_band_m
         if not np.allclose(band, suite_band):
             raise ValueError(
                 f"the navigator's mapper records semantics in {band[0]:.2f}..{band[1]:.2f} m, but the suite's "

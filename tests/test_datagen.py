@@ -70,8 +70,7 @@ def test_local_gt_is_the_crop_of_the_house_ground_truth_under_the_map(tiny_store
     i = 1
     seed = int(root["house"][i])
     scene, td = generate_house_with_topdown(seed)
-    band = (MapperConfig().obstacle_min_height_m, MapperConfig().obstacle_max_height_m)
-    fresh = findable_distance_maps(scene, td, band, TINY.min_band_overlap_m)  # the default gt_targets
+    fresh = findable_distance_maps(scene, td, MapperConfig().semantic_band_m, TINY.min_band_overlap_m)  # the default gt_targets
     local = cache.local_gt(seed, root["window_rc"][i])
     assert local.shape == (6, 240, 240)
     wr, wc = root["window_rc"][i]
