@@ -336,3 +336,50 @@ def test_export_metrics_describe_the_exported_weights(tiny_model_store, tmp_path
                         enable_progress_bar=False, enable_model_summary=False)
     trainer.validate(fresh, datamodule=dm, verbose=False)
     assert cfg.provenance["metrics"]["val_loss"] == pytest.approx(float(trainer.callback_metrics["val_loss"]), rel=1e-4)
+
+
+def _paths_into(cfg: dict, root: Path, export: Path) -> dict:
+    cfg["trainer"]["default_root_dir"] = str(root)
+    for lg in cfg["trainer"]["logger"]:
+        lg["init_args"]["save_dir"] = str(root)
+    cfg["export_dir"] = str(export)
+    return cfg
+
+
+def test_continue_yaml_resumes_the_default_run_for_a_second_cosine_cycle(tiny_model_store, tmp_path):
+    """`make train-more`: default.yaml, then continue.yaml, resumed from the default run's
+    last.ckpt. Shrunk to 4 + 4 steps: the run goes on from step 4 to 8, the learning rate
+    restarts on the longer cosine and ends at 5% of the peak again, and the export is the
+    step-8 weights."""
+    from model.module import lr_factor
+
+    default = yaml.safe_load((REPO / "model/configs/default.yaml").read_text())
+    default_steps = default["trainer"]["max_steps"]
+    default["trainer"].update(max_steps=4, max_epochs=2, val_check_interval=2)
+    default["model"].update(lr=1e-2, warmup_steps=1)
+    first_cfg = tmp_path / "default.yaml"
+    first_cfg.write_text(yaml.safe_dump(_paths_into(default, tmp_path / "first", tmp_path / "first_export")))
+    first = main(args=fit_args(tiny_model_store, tmp_path, config=first_cfg))
+    assert first.trainer.global_step == 4
+    (last,) = (tmp_path / "first").glob("tb/version_*/checkpoints/last.ckpt")
+    assert torch.load(last, map_location="cpu", weights_only=False)["global_step"] == 4
+
+    cont = yaml.safe_load((REPO / "model/configs/continue.yaml").read_text())
+    assert cont["trainer"]["max_steps"] == 2 * default_steps and cont["export_dir"] == "data/exports/default"
+    cont["trainer"].update(max_steps=8)
+    cont_cfg = tmp_path / "continue.yaml"
+    cont_cfg.write_text(yaml.safe_dump(_paths_into(cont, tmp_path / "long", tmp_path / "export")))
+    args = fit_args(tiny_model_store, tmp_path, f"--ckpt_path={last}", config=first_cfg)
+    args[3:3] = ["--config", str(cont_cfg)]
+    second = main(args=args)
+    assert second.trainer.global_step == 8
+    assert second.trainer.optimizers[0].param_groups[0]["lr"] == pytest.approx(1e-2 * 0.05)
+    (csv_path,) = (tmp_path / "long").glob("csv/version_*/metrics.csv")
+    lrs = [float(r["lr"]) for r in read_csv(csv_path) if r.get("lr")]
+    # the first resumed step runs at the restored rate (where the first run ended), the
+    # next ones on the longer cosine: a restart above it, falling to the floor at step 8
+    assert lrs[0] == pytest.approx(1e-2 * 0.05)
+    assert lrs[1:] == pytest.approx([1e-2 * lr_factor(s, "cosine", 1, 8, 0.05) for s in range(5, 8)])
+    assert lrs[1] > 4 * lrs[0]
+    _, ecfg = load_export(tmp_path / "export")
+    assert ecfg.provenance["global_step"] == 8
