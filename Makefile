@@ -24,7 +24,7 @@ help:
 	@echo "make data-paper  the paper-scale dataset (1.2 M samples; see README for time and disk)"
 	@echo "make inspect     metadata, bin histograms and a PNG of samples of $(DATA_OUT)"
 	@echo "make train       train the default model on $(DATA_OUT) (CPU, about an hour) and export it"
-	@echo "make train-more  continue make train's run for a second cosine cycle to 8,000 steps (another hour) and export it"
+	@echo "make train-more  resume the newest data/runs/default last.ckpt for a second cosine cycle to 8,000 steps (another hour), export it"
 	@echo "make ablate      the five partitions and the regression variant, one table"
 	@echo "make eval        score every method on the default test suite (60 episodes) with $(EXPORT) (about 25 min)"
 	@echo "make eval-ablation  Ours-CF with every export of make ablate (table III)"
@@ -83,7 +83,7 @@ train-more: $(STAMP)
 	@ckpt=$$(ls -t data/runs/default/tb/version_*/checkpoints/last.ckpt 2>/dev/null | head -n 1); \
 	test -n "$$ckpt" || { echo "train-more: no data/runs/default/tb/version_*/checkpoints/last.ckpt: run make train first" >&2; exit 1; }; \
 	echo "[train-more] resuming $$ckpt"; \
-	$(PY) -m model.train fit --config model/configs/default.yaml --config model/configs/continue.yaml --ckpt_path $$ckpt $(TRAIN_ARGS)
+	$(PY) -m model.train fit --config model/configs/default.yaml --config model/configs/continue.yaml --ckpt_path "$$ckpt" $(TRAIN_ARGS)
 
 ABLATE_ARGS ?=
 ablate: $(STAMP)

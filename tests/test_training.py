@@ -348,25 +348,27 @@ def _paths_into(cfg: dict, root: Path, export: Path) -> dict:
 
 def test_continue_yaml_resumes_the_default_run_for_a_second_cosine_cycle(tiny_model_store, tmp_path):
     """`make train-more`: default.yaml, then continue.yaml, resumed from the default run's
-    last.ckpt. Shrunk to 4 + 4 steps: the run goes on from step 4 to 8, the learning rate
-    restarts on the longer cosine and ends at 5% of the peak again, and the export is the
-    step-8 weights."""
+    last.ckpt. Shrunk: make train of 5 steps (its last.ckpt is the step-4 validation's,
+    mid-schedule, as the real one's is at 3,875 of 4,000), continued to 8: the run goes on
+    from step 4 to 8 (max_steps stops it, not the epochs), the learning rate restarts on
+    the longer cosine and ends at 5% of the peak again, and the export is the step-8
+    weights."""
     from model.module import lr_factor
 
     default = yaml.safe_load((REPO / "model/configs/default.yaml").read_text())
     default_steps = default["trainer"]["max_steps"]
-    default["trainer"].update(max_steps=4, max_epochs=2, val_check_interval=2)
+    default["trainer"].update(max_steps=5, max_epochs=3, val_check_interval=2)
     default["model"].update(lr=1e-2, warmup_steps=1)
     first_cfg = tmp_path / "default.yaml"
     first_cfg.write_text(yaml.safe_dump(_paths_into(default, tmp_path / "first", tmp_path / "first_export")))
     first = main(args=fit_args(tiny_model_store, tmp_path, config=first_cfg))
-    assert first.trainer.global_step == 4
+    assert first.trainer.global_step == 5
     (last,) = (tmp_path / "first").glob("tb/version_*/checkpoints/last.ckpt")
     assert torch.load(last, map_location="cpu", weights_only=False)["global_step"] == 4
 
     cont = yaml.safe_load((REPO / "model/configs/continue.yaml").read_text())
     assert cont["trainer"]["max_steps"] == 2 * default_steps and cont["export_dir"] == "data/exports/default"
-    cont["trainer"].update(max_steps=8)
+    cont["trainer"].update(max_steps=8, max_epochs=10)
     cont_cfg = tmp_path / "continue.yaml"
     cont_cfg.write_text(yaml.safe_dump(_paths_into(cont, tmp_path / "long", tmp_path / "export")))
     args = fit_args(tiny_model_store, tmp_path, f"--ckpt_path={last}", config=first_cfg)
@@ -376,10 +378,30 @@ def test_continue_yaml_resumes_the_default_run_for_a_second_cosine_cycle(tiny_mo
     assert second.trainer.optimizers[0].param_groups[0]["lr"] == pytest.approx(1e-2 * 0.05)
     (csv_path,) = (tmp_path / "long").glob("csv/version_*/metrics.csv")
     lrs = [float(r["lr"]) for r in read_csv(csv_path) if r.get("lr")]
-    # the first resumed step runs at the restored rate (where the first run ended), the
-    # next ones on the longer cosine: a restart above it, falling to the floor at step 8
-    assert lrs[0] == pytest.approx(1e-2 * 0.05)
+    # the first resumed step runs at the checkpoint's rate (step 4 of the 5-step cosine),
+    # the next ones on the longer cosine: a restart above it, falling to the floor at step 8
+    assert lrs[0] == pytest.approx(1e-2 * lr_factor(4, "cosine", 1, 5, 0.05))
     assert lrs[1:] == pytest.approx([1e-2 * lr_factor(s, "cosine", 1, 8, 0.05) for s in range(5, 8)])
-    assert lrs[1] > 4 * lrs[0]
+    assert lrs[1] > lrs[0]
     _, ecfg = load_export(tmp_path / "export")
     assert ecfg.provenance["global_step"] == 8
+
+
+def test_make_train_more_resumes_the_newest_last_ckpt_or_says_there_is_none(tmp_path):
+    """The Makefile recipe, with `echo` for Python: it names the newest
+    data/runs/default/tb/version_*/checkpoints/last.ckpt, and without one it fails and says
+    to run make train first."""
+    (tmp_path / "pyproject.toml").write_text("")
+    (tmp_path / "stamp").write_text("")  # the installed environment, newer than pyproject.toml
+    os.utime(tmp_path / "pyproject.toml", (1_000_000_000, 1_000_000_000))
+    make = ["make", "-s", "-C", str(tmp_path), "-f", str(REPO / "Makefile"), "train-more", "PY=echo", "STAMP=stamp"]
+    none = subprocess.run(make, capture_output=True, text=True)
+    assert none.returncode != 0 and "run make train first" in none.stderr
+    for i, mtime in ((0, 2_000_000_000), (1, 1_000_000_000)):  # version_0 is the newer
+        ck = tmp_path / f"data/runs/default/tb/version_{i}/checkpoints/last.ckpt"
+        ck.parent.mkdir(parents=True)
+        ck.write_bytes(b"")
+        os.utime(ck, (mtime, mtime))
+    out = subprocess.run(make, capture_output=True, text=True, check=True).stdout
+    assert "--config model/configs/continue.yaml" in out
+    assert "--ckpt_path data/runs/default/tb/version_0/checkpoints/last.ckpt" in out

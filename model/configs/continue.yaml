@@ -1,9 +1,10 @@
 # A second cosine cycle for the default model: resume `make train`'s last checkpoint and
-# train on to 8,000 steps (another ~4,100 steps, about an hour on 2 cores). It is given
-# after the default config, so it only overrides the step budget, the run folder and the
-# export. The learning rate restarts on the longer cosine (from the first resumed step on,
-# the first one runs at the rate the run ended with): about 5.5e-4 at step 3,876 of
-# 8,000, decaying to 5e-5 again at step 8,000.
+# train on to 8,000 steps (about an hour more on 2 cores). It is given after the default
+# config, so it only overrides the step budget, the run folder and the export. make
+# train's last.ckpt is its last validation's (step 3,875 of 4,000), so its last 125 steps
+# are redone here. The first resumed step runs at the checkpoint's rate (about 5.2e-5);
+# from the next one on the 8,000-step cosine applies: about 5.6e-4 at step 3,876, down to
+# 5e-5 at step 8,000.
 #   make train-more    # = python -m model.train fit --config model/configs/default.yaml \
 #                      #     --config model/configs/continue.yaml --ckpt_path <last.ckpt of make train>
 trainer:
