@@ -53,14 +53,18 @@ def last_value(rows: list[dict[str, str]], key: str) -> float:
     return vals[-1]
 
 
+def _paths_into(cfg: dict, root: Path, export: Path) -> dict:
+    cfg["trainer"]["default_root_dir"] = str(root)
+    for lg in cfg["trainer"]["logger"]:
+        lg["init_args"]["save_dir"] = str(root)
+    cfg["export_dir"] = str(export)
+    return cfg
+
+
 def test_fit_with_the_default_yaml_leaves_config_checkpoint_metrics_and_export(tiny_model_store, tmp_path):
     """The shipped default.yaml (bf16-mixed, TensorBoard + CSV, ModelCheckpoint on val_loss),
     with only its paths pointed into tmp and the network shrunk."""
-    cfg = yaml.safe_load((REPO / "model/configs/default.yaml").read_text())
-    cfg["trainer"]["default_root_dir"] = str(tmp_path)
-    for lg in cfg["trainer"]["logger"]:
-        lg["init_args"]["save_dir"] = str(tmp_path)
-    cfg["export_dir"] = str(tmp_path / "export")
+    cfg = _paths_into(yaml.safe_load((REPO / "model/configs/default.yaml").read_text()), tmp_path, tmp_path / "export")
     cfg["trainer"]["max_epochs"] = 1
     if "val_check_interval" in cfg["trainer"]:  # sized for the full dataset: validate after our 2 batches
         cfg["trainer"]["val_check_interval"] = 2
@@ -322,8 +326,6 @@ def test_export_metrics_describe_the_exported_weights(tiny_model_store, tmp_path
     its own weights at step 3, the same as a fresh validation of the export."""
     import lightning as L
 
-    from model.datamodule import DistanceDataModule
-
     cli = main(args=fit_args(tiny_model_store, tmp_path, "--trainer.max_epochs=2", "--trainer.max_steps=3",
                              "--trainer.num_sanity_val_steps=0", "--trainer.precision=32", f"--export_dir={tmp_path / 'export'}"))
     assert cli.trainer.global_step == 3
@@ -336,14 +338,6 @@ def test_export_metrics_describe_the_exported_weights(tiny_model_store, tmp_path
                         enable_progress_bar=False, enable_model_summary=False)
     trainer.validate(fresh, datamodule=dm, verbose=False)
     assert cfg.provenance["metrics"]["val_loss"] == pytest.approx(float(trainer.callback_metrics["val_loss"]), rel=1e-4)
-
-
-def _paths_into(cfg: dict, root: Path, export: Path) -> dict:
-    cfg["trainer"]["default_root_dir"] = str(root)
-    for lg in cfg["trainer"]["logger"]:
-        lg["init_args"]["save_dir"] = str(root)
-    cfg["export_dir"] = str(export)
-    return cfg
 
 
 def test_continue_yaml_resumes_the_default_run_for_a_second_cosine_cycle(tiny_model_store, tmp_path):
