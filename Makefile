@@ -14,7 +14,7 @@ PYTEST_ARGS ?=
 WORKERS     ?= 2
 DATA_OUT    ?= data/datasets/default
 
-.PHONY: help install demo draw stats bench bench-world bench-data bench-train bench-nav data data-paper inspect train train-more ablate eval eval-ablation test clean-venv
+.PHONY: help install demo draw stats bench bench-world bench-data bench-train bench-nav data data-paper data-extra inspect train train-more train-extra ablate eval eval-ablation test clean-venv
 
 help:
 	@echo "make demo        the whole pipeline, small (6 min on 2 cores once installed): houses drawn, data, training, evaluation, report"
@@ -25,6 +25,8 @@ help:
 	@echo "make inspect     metadata, bin histograms and a PNG of samples of $(DATA_OUT)"
 	@echo "make train       train the default model on $(DATA_OUT) (CPU, about an hour) and export it"
 	@echo "make train-more  resume the newest data/runs/default last.ckpt for a second cosine cycle to 8,000 steps (another hour), export it"
+	@echo "make data-extra  a second store: 60,000 samples of train houses 600-1799 (about 25 min)"
+	@echo "make train-extra resume the newest data/runs/long last.ckpt on both stores to 12,000 steps (another hour), export it"
 	@echo "make ablate      the five partitions and the regression variant, one table"
 	@echo "make eval        score every method on the default test suite (60 episodes) with $(EXPORT) (about 25 min)"
 	@echo "make eval-ablation  Ours-CF with every export of make ablate (table III)"
@@ -84,6 +86,20 @@ train-more: $(STAMP)
 	test -n "$$ckpt" || { echo "train-more: no data/runs/default/tb/version_*/checkpoints/last.ckpt: run make train first" >&2; exit 1; }; \
 	echo "[train-more] resuming $$ckpt"; \
 	$(PY) -m model.train fit --config model/configs/default.yaml --config model/configs/continue.yaml --ckpt_path "$$ckpt" $(TRAIN_ARGS)
+
+# More data (optional, after train-more): 60,000 samples of train houses 600-1799 (about 25 min)
+# (model/configs/extra.yaml names this path)
+EXTRA_OUT := data/datasets/extra_h600_1799
+data-extra: $(STAMP)
+	$(PY) -m datagen.generate --out $(EXTRA_OUT) --first-house 600 --num-shards 1200 --episodes-per-shard 2 --seed 1 --workers $(WORKERS)
+
+# A third cosine cycle to 12,000 steps on both stores from train-more's last checkpoint (model/configs/extra.yaml)
+train-extra: $(STAMP)
+	@ckpt=$$(ls -t data/runs/long/tb/version_*/checkpoints/last.ckpt 2>/dev/null | head -n 1); \
+	test -n "$$ckpt" || { echo "train-extra: no data/runs/long/tb/version_*/checkpoints/last.ckpt: run make train-more first" >&2; exit 1; }; \
+	test -d "$(EXTRA_OUT)" || { echo "train-extra: no $(EXTRA_OUT): run make data-extra first" >&2; exit 1; }; \
+	echo "[train-extra] resuming $$ckpt"; \
+	$(PY) -m model.train fit --config model/configs/default.yaml --config model/configs/continue.yaml --config model/configs/extra.yaml --ckpt_path "$$ckpt" $(TRAIN_ARGS)
 
 ABLATE_ARGS ?=
 ablate: $(STAMP)

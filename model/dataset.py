@@ -43,13 +43,21 @@ def list_shards(stores: Sequence[str]) -> tuple[list[ShardKey], dict[ShardKey, t
 
 
 def split_by_house(keys: list[ShardKey], house: dict, val_fraction: float, seed: int) -> tuple[list[ShardKey], list[ShardKey]]:
-    """Train and validation shards with no house in both."""
-    houses = sorted(set(house.values()))
+    """Train and validation shards with no house in both.
+
+    Each store's houses are drawn in turn from one seeded generator, store 0 first, so
+    appending a store keeps the validation houses of the stores before it: a model trained
+    on store 0 alone and continued on stores 0 + 1 has seen none of the validation houses
+    of either, and its validation figures stay comparable.
+    """
     rng = np.random.default_rng(seed)
-    n_val = int(round(val_fraction * len(houses)))
-    if val_fraction > 0 and len(houses) > 1:
-        n_val = max(1, min(n_val, len(houses) - 1))
-    val_h = {houses[i] for i in rng.permutation(len(houses))[:n_val]}
+    val_h: set = set()
+    for store in sorted({h[0] for h in house.values()}):
+        houses = sorted({h for h in house.values() if h[0] == store})
+        n_val = int(round(val_fraction * len(houses)))
+        if val_fraction > 0 and len(houses) > 1:
+            n_val = max(1, min(n_val, len(houses) - 1))
+        val_h |= {houses[i] for i in rng.permutation(len(houses))[:n_val]}
     return [k for k in keys if house[k] not in val_h], [k for k in keys if house[k] in val_h]
 
 

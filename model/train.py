@@ -12,6 +12,7 @@ YAML) receives config.json + model.safetensors after fitting.
 from __future__ import annotations
 
 import json
+import os
 import platform
 import sys
 import time
@@ -33,6 +34,7 @@ class DistanceCLI(LightningCLI):
 
     def after_fit(self) -> None:
         folder = self.config[self.subcommand].get("export_dir")
+        self._save_last()
         if not folder:
             return
         has_val = self.trainer.limit_val_batches != 0 and len(getattr(self.datamodule, "val_set", ())) > 0
@@ -57,6 +59,18 @@ class DistanceCLI(LightningCLI):
         }
         path = self.model.export(folder, provenance)
         print(f"exported to {path}: {json.dumps(metrics)}")
+
+    def _save_last(self) -> None:
+        """Make last.ckpt the final step's. ModelCheckpoint writes it after each validation,
+        so a run that max_steps or max_time stops inside an interval would otherwise leave
+        the last validation's, and resuming it would redo the steps since (on every rank:
+        saving is collective under DDP)."""
+        cb = self.trainer.checkpoint_callback
+        if cb is None or not getattr(cb, "save_last", False) or not cb.dirpath:
+            return
+        path = os.path.join(cb.dirpath, cb.CHECKPOINT_NAME_LAST + cb.FILE_EXTENSION)
+        self.trainer.save_checkpoint(path)
+        cb.last_model_path = path
 
 
 def main(args: list[str] | None = None) -> DistanceCLI:

@@ -9,7 +9,8 @@ agent to an object of a goal category.
         obs = robot.step(action)
 
 Each step: the mapper adds the frame to the 17-channel map; the distance model re-predicts
-the local map every `predict_every_steps` (default every step); once the goal category is
+the local map every `predict_every_steps` (default every step) from the end of the
+look-around on (the turns in place need no prediction); once the goal category is
 on the map (at least `min_target_cells` cells) its cells, with the low obstacle it stands
 on (see `goal_region`), become the goal, and STOP is returned when the planner distance to
 them is within the planner's stop radius (0.5 m, half the 1 m success distance);
@@ -236,7 +237,7 @@ class Navigator:
         tm["semantic mapping"] += t1 - t0
         if self.door_classifier is not None:
             self.door_prob = float(self.door_classifier(rgb, depth, pose))
-        if self.distance is not None and self.step % cfg.predict_every_steps == 0:
+        if self.distance is not None and self._prediction_step():
             self._predict()
         t2 = time.perf_counter()
         tm["distance prediction"] += t2 - t1
@@ -247,6 +248,12 @@ class Navigator:
         return action
 
     # -- internals ------------------------------------------------------------------------
+    def _prediction_step(self) -> bool:
+        """Whether this step re-predicts (and re-chooses the mid-term goal): every
+        `predict_every_steps` from the first step after the look-around."""
+        k = self.step - self.config.look_around_turns
+        return k >= 0 and k % self.config.predict_every_steps == 0
+
     def _predict(self) -> None:
         self.prediction = self.distance.predict(self.model_input(), self.mapper.local_grid)
         self.prediction_origin_rc = r0, c0 = self.mapper.local_origin_rc
@@ -364,7 +371,7 @@ class Navigator:
             self.mode = "random"
             return self.random.act(xo)
         for _ in range(2):  # the chosen goal, then at most one re-choice in this step
-            if self.goal_rc is None or self.step % self.config.predict_every_steps == 0:
+            if self.goal_rc is None or self._prediction_step():
                 self._choose(obstacle, explored, rc, hd)
             if self.goal_rc is None:
                 self.mode = "random"

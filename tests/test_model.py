@@ -376,27 +376,48 @@ def test_loading_an_export_does_not_import_lightning(export_dir):
 # --------------------------------------------------------------------------- dataset and data module
 
 
-def test_split_by_house_is_disjoint_complete_and_seeded():
-    # 2 stores x 5 houses x 3 shards; the same seed number in both stores is two houses
+def _store_keys(n_stores: int, n_houses: int, shards_per_house: int = 3) -> tuple[list, dict]:
+    """Keys of n_stores x n_houses x shards_per_house; the same seed number in every store is
+    a house of its own."""
     keys, house = [], {}
-    for si in range(2):
-        for h in range(5):
-            for j in range(3):
-                k = (si, h * 3 + j)
+    for si in range(n_stores):
+        for h in range(n_houses):
+            for j in range(shards_per_house):
+                k = (si, h * shards_per_house + j)
                 keys.append(k)
                 house[k] = (si, 100 + h)
+    return keys, house
+
+
+def test_split_by_house_is_disjoint_complete_and_seeded():
+    keys, house = _store_keys(2, 5)
     train, val = split_by_house(keys, house, 0.3, seed=1)
     assert sorted(train + val) == sorted(keys)
     assert {house[k] for k in train}.isdisjoint({house[k] for k in val})
-    assert len({house[k] for k in val}) == 3  # round(0.3 * 10 houses)
+    assert len({house[k] for k in val if k[0] == 0}) == len({house[k] for k in val if k[0] == 1}) == 2  # round(0.3 * 5)
     assert split_by_house(keys, house, 0.3, seed=1) == (train, val)
     others = {tuple(split_by_house(keys, house, 0.3, seed=s)[1]) for s in range(2, 8)}
     assert len(others | {tuple(val)}) > 1
-    # a tiny fraction still holds out one house, and never all of them
+    # a tiny fraction still holds out one house of each store, and never all of them
     _, v = split_by_house(keys, house, 0.01, seed=0)
-    assert len({house[k] for k in v}) == 1
+    assert sorted({house[k][0] for k in v}) == [0, 1] and len({house[k] for k in v}) == 2
     t, v = split_by_house(keys[:3], house, 0.5, seed=0)  # one house only: all of it trains
     assert t == keys[:3] and v == []
+
+
+def test_appending_a_store_keeps_the_validation_houses_of_the_first():
+    """A model trained on store 0 and continued on stores 0 + 1 (make train-extra) must not
+    meet a validation house it trained on: store 0's validation houses are the same with or
+    without store 1, and come first in the validation shards."""
+    keys, house = _store_keys(2, 40, shards_per_house=2)
+    first = [k for k in keys if k[0] == 0]
+    for seed in range(5):
+        train0, val0 = split_by_house(first, house, 0.1, seed)
+        train, val = split_by_house(keys, house, 0.1, seed)
+        assert [k for k in val if k[0] == 0] == val0 and val[: len(val0)] == val0
+        assert [k for k in train if k[0] == 0] == train0
+        assert len({house[k] for k in val if k[0] == 1}) == 4
+        assert {house[k] for k in val0}.isdisjoint({house[k] for k in train})
 
 
 def test_list_shards_and_the_split_of_a_real_store(tiny_model_store):

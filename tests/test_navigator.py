@@ -579,14 +579,16 @@ def test_records_spl_and_path(oracle_runs, house):
 
 
 def test_predict_interval(house, episodes):
+    """The distance source is called every third step from the end of a 4-turn look-around
+    on (steps 4, 7, 10, ...), never during the turns in place."""
     suite, eps = episodes
     suite = SuiteConfig(num_houses=1, episodes_per_house=3, max_steps=40)
     for spec in eps[:2]:
         src = Counting(OracleDistance(house.gt, house.td.grid))
-        nav = Navigator(NavigatorConfig(strategy="oracle", predict_every_steps=3), src)
+        nav = Navigator(NavigatorConfig(strategy="oracle", predict_every_steps=3, look_around_turns=4), src)
         rec = run_episode(nav, gt_sim(house), spec, house.gt, suite)
-        assert rec["steps"] >= 4
-        assert src.calls == math.ceil(rec["steps"] / 3)
+        assert rec["steps"] >= 6
+        assert src.calls == math.ceil((rec["steps"] - 4) / 3)
 
 
 class Scripted:

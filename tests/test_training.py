@@ -140,7 +140,7 @@ def test_resume_continues_the_global_step_and_restores_the_optimizer(tiny_model_
     assert first.trainer.global_step == 2
     last = ckdir / "last.ckpt"
     ck = torch.load(last, map_location="cpu", weights_only=False)
-    assert ck["global_step"] == 2 and ck["epoch"] == 0
+    assert ck["global_step"] == 2 and ck["epoch"] == 1  # saved after the fit: epoch 0 is done
     assert adam_steps(ck["optimizer_states"][0]) == {2}
 
     seen: dict = {}
@@ -156,7 +156,7 @@ def test_resume_continues_the_global_step_and_restores_the_optimizer(tiny_model_
     assert seen == {"step": 2, "epoch": 1, "adam": {2}, "data_epoch": 1, "same_weights": True}
     assert second.trainer.global_step == 4 and second.trainer.current_epoch == 2
     assert adam_steps(second.trainer.optimizers[0].state_dict()) == {4}  # 2 restored + 2 new
-    assert torch.load(last, map_location="cpu", weights_only=False)["global_step"] == 4
+    assert torch.load(last, map_location="cpu", weights_only=False)["global_step"] == 4  # the final step
 
 
 def test_nan_loss_raises_naming_the_step_and_batch(tiny_model_store, tmp_path, monkeypatch):
@@ -342,9 +342,9 @@ def test_export_metrics_describe_the_exported_weights(tiny_model_store, tmp_path
 
 def test_continue_yaml_resumes_the_default_run_for_a_second_cosine_cycle(tiny_model_store, tmp_path):
     """`make train-more`: default.yaml, then continue.yaml, resumed from the default run's
-    last.ckpt. Shrunk: make train of 5 steps (its last.ckpt is the step-4 validation's,
-    mid-schedule, as the real one's is at 3,875 of 4,000), continued to 8: the run goes on
-    from step 4 to 8 (max_steps stops it, not the epochs), the learning rate restarts on
+    last.ckpt. Shrunk: make train of 5 steps, stopped by max_steps after the step-4
+    validation (its last.ckpt is still the final step's), continued to 8: the run goes on
+    from step 5 to 8 (max_steps stops it, not the epochs), the learning rate restarts on
     the longer cosine and ends at 5% of the peak again, and the export is the step-8
     weights."""
     from model.module import lr_factor
@@ -358,7 +358,7 @@ def test_continue_yaml_resumes_the_default_run_for_a_second_cosine_cycle(tiny_mo
     first = main(args=fit_args(tiny_model_store, tmp_path, config=first_cfg))
     assert first.trainer.global_step == 5
     (last,) = (tmp_path / "first").glob("tb/version_*/checkpoints/last.ckpt")
-    assert torch.load(last, map_location="cpu", weights_only=False)["global_step"] == 4
+    assert torch.load(last, map_location="cpu", weights_only=False)["global_step"] == 5  # the final step
 
     cont = yaml.safe_load((REPO / "model/configs/continue.yaml").read_text())
     assert cont["trainer"]["max_steps"] == 2 * default_steps and cont["export_dir"] == "data/exports/default"
@@ -372,30 +372,41 @@ def test_continue_yaml_resumes_the_default_run_for_a_second_cosine_cycle(tiny_mo
     assert second.trainer.optimizers[0].param_groups[0]["lr"] == pytest.approx(1e-2 * 0.05)
     (csv_path,) = (tmp_path / "long").glob("csv/version_*/metrics.csv")
     lrs = [float(r["lr"]) for r in read_csv(csv_path) if r.get("lr")]
-    # the first resumed step runs at the checkpoint's rate (step 4 of the 5-step cosine),
+    # the first resumed step runs at the checkpoint's rate (the floor of the 5-step cosine),
     # the next ones on the longer cosine: a restart above it, falling to the floor at step 8
-    assert lrs[0] == pytest.approx(1e-2 * lr_factor(4, "cosine", 1, 5, 0.05))
-    assert lrs[1:] == pytest.approx([1e-2 * lr_factor(s, "cosine", 1, 8, 0.05) for s in range(5, 8)])
+    assert lrs[0] == pytest.approx(1e-2 * lr_factor(5, "cosine", 1, 5, 0.05))
+    assert lrs[1:] == pytest.approx([1e-2 * lr_factor(s, "cosine", 1, 8, 0.05) for s in range(6, 8)])
     assert lrs[1] > lrs[0]
     _, ecfg = load_export(tmp_path / "export")
     assert ecfg.provenance["global_step"] == 8
 
 
-def test_make_train_more_resumes_the_newest_last_ckpt_or_says_there_is_none(tmp_path):
-    """The Makefile recipe, with `echo` for Python: it names the newest
-    data/runs/default/tb/version_*/checkpoints/last.ckpt, and without one it fails and says
-    to run make train first."""
+@pytest.mark.parametrize("target, runs, configs, before", [
+    ("train-more", "default", ["continue.yaml"], "make train"),
+    ("train-extra", "long", ["continue.yaml", "extra.yaml"], "make train-more"),
+])
+def test_make_resumes_the_newest_last_ckpt_or_says_there_is_none(tmp_path, target, runs, configs, before):
+    """The Makefile recipes of train-more and train-extra, with `echo` for Python: each names
+    the newest data/runs/<runs>/tb/version_*/checkpoints/last.ckpt and its configs after
+    default.yaml, and without a checkpoint (or, for train-extra, without the extra store) it
+    fails and says what to run first."""
     (tmp_path / "pyproject.toml").write_text("")
     (tmp_path / "stamp").write_text("")  # the installed environment, newer than pyproject.toml
     os.utime(tmp_path / "pyproject.toml", (1_000_000_000, 1_000_000_000))
-    make = ["make", "-s", "-C", str(tmp_path), "-f", str(REPO / "Makefile"), "train-more", "PY=echo", "STAMP=stamp"]
+    make = ["make", "-s", "-C", str(tmp_path), "-f", str(REPO / "Makefile"), target, "PY=echo", "STAMP=stamp"]
     none = subprocess.run(make, capture_output=True, text=True)
-    assert none.returncode != 0 and "run make train first" in none.stderr
+    assert none.returncode != 0 and f"run {before} first" in none.stderr
     for i, mtime in ((0, 2_000_000_000), (1, 1_000_000_000)):  # version_0 is the newer
-        ck = tmp_path / f"data/runs/default/tb/version_{i}/checkpoints/last.ckpt"
+        ck = tmp_path / f"data/runs/{runs}/tb/version_{i}/checkpoints/last.ckpt"
         ck.parent.mkdir(parents=True)
         ck.write_bytes(b"")
         os.utime(ck, (mtime, mtime))
+    if target == "train-extra":
+        no_store = subprocess.run(make, capture_output=True, text=True)
+        assert no_store.returncode != 0 and "run make data-extra first" in no_store.stderr
+        extra = yaml.safe_load((REPO / "model/configs/extra.yaml").read_text())["data"]["stores"]
+        assert extra[0] == "data/datasets/default" and len(extra) == 2
+        (tmp_path / extra[1]).mkdir(parents=True)
     out = subprocess.run(make, capture_output=True, text=True, check=True).stdout
-    assert "--config model/configs/continue.yaml" in out
-    assert "--ckpt_path data/runs/default/tb/version_0/checkpoints/last.ckpt" in out
+    assert "--config model/configs/default.yaml " + " ".join(f"--config model/configs/{c}" for c in configs) in out
+    assert f"--ckpt_path data/runs/{runs}/tb/version_0/checkpoints/last.ckpt" in out

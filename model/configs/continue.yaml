@@ -1,10 +1,10 @@
 # A second cosine cycle for the default model: resume `make train`'s last checkpoint and
 # train on to 8,000 steps (about an hour more on 2 cores). It is given after the default
 # config, so it only overrides the step budget, the run folder and the export. make
-# train's last.ckpt is its last validation's (step 3,875 of 4,000), so its last 125 steps
-# are redone here. The first resumed step runs at the checkpoint's rate (about 5.2e-5);
-# from the next one on the 8,000-step cosine applies: about 5.6e-4 at step 3,876, down to
-# 5e-5 at step 8,000.
+# train's last.ckpt is its final step (4,000; the shipped export's run predates that and
+# resumed from step 3,875, its last validation's). The first resumed step runs at the
+# checkpoint's rate (5e-5); from the next one on the 8,000-step cosine applies: about
+# 5.3e-4 at step 4,001, down to 5e-5 at step 8,000.
 #   make train-more    # = python -m model.train fit --config model/configs/default.yaml \
 #                      #     --config model/configs/continue.yaml --ckpt_path <last.ckpt of make train>
 trainer:
