@@ -48,7 +48,9 @@ def split_by_house(keys: list[ShardKey], house: dict, val_fraction: float, seed:
     Each store's houses are drawn in turn from one seeded generator, store 0 first, so
     appending a store keeps the validation houses of the stores before it: a model trained
     on store 0 alone and continued on stores 0 + 1 has seen none of the validation houses
-    of either, and its validation figures stay comparable.
+    of either (as long as the stores hold different houses: a house is (store, seed)), and
+    its validation figures stay comparable. The share is rounded per store, so a store of
+    one house holds none out, and small stores hold out somewhat more than the fraction.
     """
     rng = np.random.default_rng(seed)
     val_h: set = set()

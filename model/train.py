@@ -66,9 +66,11 @@ class DistanceCLI(LightningCLI):
         the last validation's, and resuming it would redo the steps since (on every rank:
         saving is collective under DDP)."""
         cb = self.trainer.checkpoint_callback
+        # (with save_last="link" the save replaces the link by a file; the checkpoint it
+        # linked to stays as it was)
         if cb is None or not getattr(cb, "save_last", False) or not cb.dirpath:
             return
-        path = os.path.join(cb.dirpath, cb.CHECKPOINT_NAME_LAST + cb.FILE_EXTENSION)
+        path = cb.last_model_path or os.path.join(cb.dirpath, cb.CHECKPOINT_NAME_LAST + cb.FILE_EXTENSION)
         self.trainer.save_checkpoint(path)
         cb.last_model_path = path
 

@@ -410,3 +410,22 @@ def test_make_resumes_the_newest_last_ckpt_or_says_there_is_none(tmp_path, targe
     out = subprocess.run(make, capture_output=True, text=True, check=True).stdout
     assert "--config model/configs/default.yaml " + " ".join(f"--config model/configs/{c}" for c in configs) in out
     assert f"--ckpt_path data/runs/{runs}/tb/version_0/checkpoints/last.ckpt" in out
+
+
+def test_a_linked_last_checkpoint_is_not_written_through(tiny_model_store, tmp_path):
+    """With save_last="link", last.ckpt links to the best checkpoint: the final save after
+    fit makes it the final step's (3) and leaves that checkpoint as it was (step 2, the
+    only validation)."""
+    ckdir = tmp_path / "ckpt"
+    callbacks = tmp_path / "callbacks.yaml"
+    callbacks.write_text(yaml.safe_dump({"trainer": {"callbacks": [{
+        "class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
+        "init_args": {"dirpath": str(ckdir), "save_last": "link", "monitor": "val_loss", "filename": "best"},
+    }]}}))
+    args = fit_args(tiny_model_store, tmp_path, "--trainer.num_sanity_val_steps=0", "--trainer.max_epochs=2",
+                    "--trainer.max_steps=3")
+    args[1:1] = ["--config", str(callbacks)]
+    cli = main(args=args)
+    assert cli.trainer.global_step == 3
+    assert torch.load(ckdir / "best.ckpt", map_location="cpu", weights_only=False)["global_step"] == 2
+    assert torch.load(ckdir / "last.ckpt", map_location="cpu", weights_only=False)["global_step"] == 3
