@@ -42,6 +42,17 @@ def fit_args(store: Path, root: Path, *extra: str, config: Path | None = None) -
     ]
 
 
+def checkpoint_fit_args(store: Path, root: Path, *extra: str, **checkpoint: object) -> list[str]:
+    """fit_args with one ModelCheckpoint(**checkpoint), given in a config file under root."""
+    callbacks = root / "callbacks.yaml"
+    callbacks.write_text(yaml.safe_dump({"trainer": {"callbacks": [{
+        "class_path": "lightning.pytorch.callbacks.ModelCheckpoint", "init_args": checkpoint,
+    }]}}))
+    args = fit_args(store, root, *extra)
+    args[1:1] = ["--config", str(callbacks)]
+    return args
+
+
 def read_csv(path: Path) -> list[dict[str, str]]:
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
@@ -128,14 +139,8 @@ def adam_steps(optimizer_state: dict) -> set[int]:
 
 def test_resume_continues_the_global_step_and_restores_the_optimizer(tiny_model_store, tmp_path, monkeypatch):
     ckdir = tmp_path / "ckpt"
-    callbacks = tmp_path / "callbacks.yaml"
-    callbacks.write_text(yaml.safe_dump({"trainer": {"callbacks": [{
-        "class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
-        "init_args": {"dirpath": str(ckdir), "save_last": True},
-    }]}}))
-    base = fit_args(tiny_model_store, tmp_path, "--trainer.num_sanity_val_steps=0")
-    base.insert(1, "--config")
-    base.insert(2, str(callbacks))
+    base = checkpoint_fit_args(tiny_model_store, tmp_path, "--trainer.num_sanity_val_steps=0",
+                               dirpath=str(ckdir), save_last=True)
     first = main(args=[*base, "--trainer.max_epochs=1"])
     assert first.trainer.global_step == 2
     last = ckdir / "last.ckpt"
@@ -417,15 +422,9 @@ def test_a_linked_last_checkpoint_is_not_written_through(tiny_model_store, tmp_p
     fit makes it the final step's (3) and leaves that checkpoint as it was (step 2, the
     only validation)."""
     ckdir = tmp_path / "ckpt"
-    callbacks = tmp_path / "callbacks.yaml"
-    callbacks.write_text(yaml.safe_dump({"trainer": {"callbacks": [{
-        "class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
-        "init_args": {"dirpath": str(ckdir), "save_last": "link", "monitor": "val_loss", "filename": "best"},
-    }]}}))
-    args = fit_args(tiny_model_store, tmp_path, "--trainer.num_sanity_val_steps=0", "--trainer.max_epochs=2",
-                    "--trainer.max_steps=3")
-    args[1:1] = ["--config", str(callbacks)]
-    cli = main(args=args)
+    cli = main(args=checkpoint_fit_args(tiny_model_store, tmp_path, "--trainer.num_sanity_val_steps=0",
+                                        "--trainer.max_epochs=2", "--trainer.max_steps=3",
+                                        dirpath=str(ckdir), save_last="link", monitor="val_loss", filename="best"))
     assert cli.trainer.global_step == 3
     assert torch.load(ckdir / "best.ckpt", map_location="cpu", weights_only=False)["global_step"] == 2
     assert torch.load(ckdir / "last.ckpt", map_location="cpu", weights_only=False)["global_step"] == 3
