@@ -14,7 +14,7 @@ PYTEST_ARGS ?=
 WORKERS     ?= 2
 DATA_OUT    ?= data/datasets/default
 
-.PHONY: help install demo draw stats bench bench-world bench-data bench-train bench-nav data data-paper data-extra inspect train train-more train-extra ablate eval eval-ablation test clean-venv
+.PHONY: help install demo draw stats bench bench-world bench-data bench-train bench-nav data data-paper data-extra inspect train train-more train-extra train-context ablate eval eval-ablation test clean-venv
 
 help:
 	@echo "make demo        the whole pipeline, small (6 min on 2 cores once installed): houses drawn, data, training, evaluation, report"
@@ -27,6 +27,7 @@ help:
 	@echo "make train-more  resume the newest data/runs/default last.ckpt for a second cosine cycle to 8,000 steps (another hour), export it"
 	@echo "make data-extra  a second store: 60,000 samples of train houses 600-1799 (about 25 min)"
 	@echo "make train-extra resume the newest data/runs/long last.ckpt on both stores to 12,000 steps (another hour), export it"
+	@echo "make train-context  fine-tune train-extra's model with the context blocks (the whole map in view, 3,000 steps, an hour), export it"
 	@echo "make ablate      the five partitions and the regression variant, one table"
 	@echo "make eval        score every method on the default test suite (60 episodes) with $(EXPORT) (about 25 min)"
 	@echo "make eval-ablation  Ours-CF with every export of make ablate (table III)"
@@ -100,6 +101,15 @@ train-extra: $(STAMP)
 	test -d "$(EXTRA_OUT)" || { echo "train-extra: no $(EXTRA_OUT): run make data-extra first" >&2; exit 1; }; \
 	echo "[train-extra] resuming $$ckpt"; \
 	$(PY) -m model.train fit --config model/configs/default.yaml --config model/configs/continue.yaml --config model/configs/extra.yaml --ckpt_path "$$ckpt" $(TRAIN_ARGS)
+
+# The wider view (model/configs/context.yaml): a fresh run of the network with context blocks,
+# its other weights from train-extra's last checkpoint; exported to data/exports/context
+train-context: $(STAMP)
+	@ckpt=$$(ls -t data/runs/extra/tb/version_*/checkpoints/last.ckpt 2>/dev/null | head -n 1); \
+	test -n "$$ckpt" || { echo "train-context: no data/runs/extra/tb/version_*/checkpoints/last.ckpt: run make train-extra first" >&2; exit 1; }; \
+	test -d "$(EXTRA_OUT)" || { echo "train-context: no $(EXTRA_OUT): run make data-extra first" >&2; exit 1; }; \
+	echo "[train-context] initialising from $$ckpt"; \
+	$(PY) -m model.train fit --config model/configs/default.yaml --config model/configs/continue.yaml --config model/configs/extra.yaml --config model/configs/context.yaml --model.init_from "$$ckpt" $(TRAIN_ARGS)
 
 ABLATE_ARGS ?=
 ablate: $(STAMP)

@@ -1,6 +1,6 @@
 """Training benchmark (`make bench-train`): samples/s per precision and memory layout, the
 data pipeline alone, inference latency and peak memory, on this machine's CPU (and GPU
-when there is one).
+when there is one); the plain UNet and, for width 16, the one with context blocks.
 
     python -m model.bench_train [--store data/datasets/default] [--steps 6] [--batch 8]
 """
@@ -19,9 +19,13 @@ from model.losses import bin_weights, bins_from_distance, weighted_ce_loss
 from model.network import DistanceUNet, UNetConfig
 
 
-def train_speed(device: str, precision: str, channels_last: bool, width: int, batch: int, steps: int) -> float:
+CONTEXT = (2, 4, 8)  # model/configs/context.yaml
+
+
+def train_speed(device: str, precision: str, channels_last: bool, width: int, batch: int, steps: int,
+                context: tuple[int, ...] = ()) -> float:
     torch.manual_seed(0)
-    net = DistanceUNet(UNetConfig(width=width)).to(device)
+    net = DistanceUNet(UNetConfig(width=width, context_dilations=context)).to(device)
     fmt = torch.channels_last if channels_last else torch.contiguous_format
     net = net.to(memory_format=fmt)
     opt = torch.optim.Adam(net.parameters(), lr=1e-3)
@@ -50,8 +54,8 @@ def train_speed(device: str, precision: str, channels_last: bool, width: int, ba
     return batch / (sum(times) / len(times))
 
 
-def infer_ms(device: str, width: int, precision: str) -> float:
-    net = DistanceUNet(UNetConfig(width=width)).to(device).eval().to(memory_format=torch.channels_last)
+def infer_ms(device: str, width: int, precision: str, context: tuple[int, ...] = ()) -> float:
+    net = DistanceUNet(UNetConfig(width=width, context_dilations=context)).to(device).eval().to(memory_format=torch.channels_last)
     x = torch.zeros(1, 17, 240, 240, device=device).contiguous(memory_format=torch.channels_last)
     dtype = torch.bfloat16 if precision == "bf16" else None
     with torch.inference_mode(), torch.autocast(device_type=device, dtype=dtype, enabled=dtype is not None):
@@ -93,8 +97,12 @@ def main(argv: list[str] | None = None) -> None:
                 for cl in (False, True):
                     key = f"{dev}_w{width}_{prec}_{'channels_last' if cl else 'nchw'}_samples_per_s"
                     res[key] = round(train_speed(dev, prec, cl, width, args.batch, args.steps), 2)
-        res[f"{dev}_w16_infer_ms_fp32"] = round(infer_ms(dev, 16, "fp32"), 1)
-        res[f"{dev}_w16_infer_ms_bf16"] = round(infer_ms(dev, 16, "bf16"), 1)
+        res[f"{dev}_w16_context_bf16_channels_last_samples_per_s"] = round(
+            train_speed(dev, "bf16", True, 16, args.batch, args.steps, CONTEXT), 2)
+        for ctx in ((), CONTEXT):
+            tag = "_context" if ctx else ""
+            res[f"{dev}_w16{tag}_infer_ms_fp32"] = round(infer_ms(dev, 16, "fp32", ctx), 1)
+            res[f"{dev}_w16{tag}_infer_ms_bf16"] = round(infer_ms(dev, 16, "bf16", ctx), 1)
     if args.store.exists():
         res["data_pipeline_samples_per_s_1_process"] = round(pipeline_speed(args.store), 1)
     res["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)

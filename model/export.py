@@ -68,7 +68,7 @@ class ExportConfig:
         if "partition_m" not in d:
             raise ValueError(f"{where}: no partition_m (a list of bin edges, or null for regression)")
         try:
-            net = UNetConfig(**d["network"])
+            net = UNetConfig(**d["network"])  # exports before context_dilations: the plain UNet
             part = d["partition_m"]
             part = None if part is None else tuple(float(e) for e in part)
             return cls(

@@ -40,6 +40,46 @@ def lr_factor(step: int, schedule: str, warmup_steps: int, total_steps: int, min
     return min_fraction + (1.0 - min_fraction) * 0.5 * (1.0 + math.cos(math.pi * t))
 
 
+def _source_state(path: Path) -> dict[str, torch.Tensor]:
+    """The network weights of an export folder or a Lightning checkpoint of this module."""
+    if path.is_dir():
+        from safetensors.torch import load_file
+
+        w = path / "model.safetensors"
+        if not w.is_file():
+            raise FileNotFoundError(f"init_from {path}: an export folder needs model.safetensors")
+        return load_file(str(w))
+    if not path.is_file():
+        raise FileNotFoundError(f"init_from {path}: no such export folder or checkpoint")
+    # a checkpoint this module wrote (hyperparameters included, hence not weights_only)
+    ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    state = ckpt.get("state_dict") if isinstance(ckpt, dict) else None
+    if not isinstance(state, dict) or not any(k.startswith("net.") for k in state):
+        raise ValueError(f"init_from {path}: not a checkpoint of model.module.DistanceModel (no net.* weights)")
+    return {k[4:]: v for k, v in state.items() if k.startswith("net.")}
+
+
+def init_weights(net: torch.nn.Module, source: str | Path) -> list[str]:
+    """Fine-tuning: load every weight of `source` (an export folder or a checkpoint) into
+    `net`; each must exist in `net` with the same shape (the same width and partition).
+    The weights `net` has beyond them (context blocks added, see model/network.py) keep
+    their initialisation; their state-dict names are returned (the module keeps them as
+    `new_weights`)."""
+    path = Path(source)
+    state = _source_state(path)
+    own = net.state_dict()
+    unknown = sorted(set(state) - set(own))
+    wrong = sorted(k for k in set(state) & set(own) if state[k].shape != own[k].shape)
+    if unknown or wrong:
+        names = (unknown + wrong)[:4]
+        raise ValueError(
+            f"init_from {path}: weights that this network does not have or has in another shape "
+            f"(another width, partition or head?): {names}{' ...' if len(unknown) + len(wrong) > 4 else ''}"
+        )
+    net.load_state_dict(state, strict=False)
+    return sorted(k for k in own if k not in state)
+
+
 class DistanceModel(L.LightningModule):
     def __init__(
         self,
@@ -55,6 +95,8 @@ class DistanceModel(L.LightningModule):
         channels_last: bool = True,
         frontier_radius_m: float = 1.0,
         log_images: bool = True,
+        context_dilations: list[int] = [],  # noqa: B006 (CLI literal); see model/network.py
+        init_from: str | None = None,
     ):
         super().__init__()
         self.save_hyperparameters()
@@ -68,7 +110,9 @@ class DistanceModel(L.LightningModule):
         if warmup_steps < 0 or not 0 <= min_lr_fraction <= 1:
             raise ValueError(f"need warmup_steps >= 0 and 0 <= min_lr_fraction <= 1, got {warmup_steps}, {min_lr_fraction}")
         nb = 0 if regression else len(self.partition)
-        self.net = DistanceUNet(UNetConfig(num_bins=nb, width=width))
+        self.net = DistanceUNet(UNetConfig(num_bins=nb, width=width, context_dilations=tuple(context_dilations)))
+        if init_from:
+            self.new_weights = init_weights(self.net, init_from)
         if channels_last:
             self.net = self.net.to(memory_format=torch.channels_last)
         self.register_buffer("weights", bin_weights(max(nb, 2)), persistent=False)

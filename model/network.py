@@ -8,6 +8,16 @@ A stem, 3 downsampling ResBlocks (240 -> 120 -> 60 -> 30), 3 upsampling ResBlock
 concatenate the same-level feature map, and a 1x1 head with n_b x n_T channels, or n_T
 for the regression variant (metres). A plain nn.Module: no Lightning here, so the navigator
 loads it from an export without training dependencies.
+
+Receptive field. This UNet alone sees 85 x 85 cells (4.2 m; 98 % of an output's input
+gradient comes from within 1 m of the cell): too little to tell a frontier 4 m from a
+tv from one 8 m from it. `context_dilations` adds, at the 1/8 level, one residual block
+per dilation (a 3 x 3 convolution of that dilation, then a 1 x 1 one): (2, 4, 8) widens
+the field to 309 cells, more than the 240-cell map, for 18 % more arithmetic (5.9 against
+5.0 GFLOP per map) and twice the parameters (1.01 M against 0.52 M at width 16). Each
+block's last BatchNorm starts at zero, so a network with context blocks added to trained
+weights computes at first exactly what those weights did (fine-tuning, model/module.py
+`init_from`). () is the plain UNet of DESIGN.md (every export before the option).
 """
 
 from __future__ import annotations
@@ -27,8 +37,12 @@ class UNetConfig:
     # 16 trains at a useful speed on a CPU (a few samples/s with bf16 + channels_last) and
     # has ~0.5 M parameters, a 2 MB export; 32 is 3-4x slower for the same data.
     width: int = 16
+    context_dilations: tuple[int, ...] = ()  # residual dilated blocks at 1/8, e.g. (2, 4, 8)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "context_dilations", tuple(int(d) for d in self.context_dilations))
+        if any(d < 1 for d in self.context_dilations):
+            raise ValueError(f"context_dilations must be >= 1, got {list(self.context_dilations)}")
         if self.in_channels < 1 or self.num_targets < 1:
             raise ValueError(f"in_channels and num_targets must be >= 1, got {self.in_channels}, {self.num_targets}")
         if self.num_bins == 1 or self.num_bins < 0:
@@ -70,6 +84,22 @@ class ResBlock(nn.Module):
         return F.relu(y + self.skip(x[..., ::s, ::s] if s != 1 else x))
 
 
+class ContextBlock(nn.Module):
+    """x + BN(conv1x1(ReLU(BN(conv3x3 of `dilation`(x))))), the last BN's scale at zero:
+    the identity until trained (see the module docstring)."""
+
+    def __init__(self, channels: int, dilation: int):
+        super().__init__()
+        self.conv1 = nn.Conv2d(channels, channels, 3, 1, dilation, dilation=dilation, bias=False)
+        self.bn1 = nn.BatchNorm2d(channels)
+        self.conv2 = nn.Conv2d(channels, channels, 1, bias=False)
+        self.bn2 = nn.BatchNorm2d(channels)
+        nn.init.zeros_(self.bn2.weight)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return F.relu(x + self.bn2(self.conv2(F.relu(self.bn1(self.conv1(x))))))
+
+
 class DistanceUNet(nn.Module):
     def __init__(self, config: UNetConfig | None = None):
         super().__init__()
@@ -79,6 +109,7 @@ class DistanceUNet(nn.Module):
         self.down1 = ResBlock(w, 2 * w, stride=2)  # 1/2
         self.down2 = ResBlock(2 * w, 4 * w, stride=2)  # 1/4
         self.down3 = ResBlock(4 * w, 8 * w, stride=2)  # 1/8
+        self.context = nn.Sequential(*(ContextBlock(8 * w, d) for d in cfg.context_dilations))
         self.up3 = ResBlock(8 * w + 4 * w, 4 * w)  # back to 1/4, with down2's features
         self.up2 = ResBlock(4 * w + 2 * w, 2 * w)  # 1/2, with down1's
         self.up1 = ResBlock(2 * w + w, w)  # full size, with the stem's
@@ -93,7 +124,7 @@ class DistanceUNet(nn.Module):
         s0 = self.stem(x)
         s1 = self.down1(s0)
         s2 = self.down2(s1)
-        s3 = self.down3(s2)
+        s3 = self.context(self.down3(s2))
         u = self.up3(self._up(s3, s2))
         u = self.up2(self._up(u, s1))
         u = self.up1(self._up(u, s0))

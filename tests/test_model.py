@@ -25,6 +25,7 @@ from model.export import EXPORT_VERSION, ExportConfig, load_export, save_export
 from model.losses import (
     bin_weights, bins_from_distance, confusion, confusion_metrics, masked_mean, regression_loss, weighted_ce_loss,
 )
+from model.module import init_weights
 from model.network import DistanceUNet, ResBlock, UNetConfig
 from navigator.frontier import near_frontier_mask
 
@@ -119,8 +120,82 @@ def test_downsampling_skip_equals_a_strided_1x1_convolution():
             assert torch.allclose(block(x), ref, atol=1e-6)
 
 
+def input_extent(net: DistanceUNet, size: int = 240) -> tuple[int, int]:
+    """First and last input row whose values change the centre cell's output (the
+    receptive field), every BatchNorm scale at 1 so that no branch is switched off."""
+    for m in net.modules():
+        if isinstance(m, torch.nn.BatchNorm2d):
+            torch.nn.init.ones_(m.weight)
+    net.eval()
+    x = (torch.rand(1, 17, size, size, generator=torch.Generator().manual_seed(0)) < 0.2).float().requires_grad_(True)
+    net(x)[0, :, size // 2, size // 2].sum().backward()
+    rows = (x.grad.abs().sum(dim=(0, 1, 3)) > 0).nonzero().flatten()
+    return int(rows.min()), int(rows.max())
+
+
+def test_context_blocks_widen_the_receptive_field_to_the_whole_map():
+    """The plain UNet sees 85 cells (4.2 m) around a cell; with context blocks of dilation
+    2, 4, 8 at 1/8 the centre's output depends on the whole 240-cell map."""
+    lo, hi = input_extent(DistanceUNet(UNetConfig(width=4)))
+    assert hi - lo + 1 == 85 and lo < 120 < hi  # (74, 158): the strides put it off centre
+    assert input_extent(DistanceUNet(UNetConfig(width=4, context_dilations=(2, 4, 8)))) == (0, 239)
+
+
+def test_context_blocks_start_as_the_identity_of_the_weights_they_are_added_to(tmp_path):
+    plain = random_net(UNetConfig(width=4), seed=1)
+    wide = DistanceUNet(UNetConfig(width=4, context_dilations=(2, 4, 8)))
+    new = init_weights(wide, export_of(plain, tmp_path / "plain"))
+    assert new and all(k.startswith("context.") for k in new)
+    assert set(new) == set(wide.state_dict()) - set(plain.state_dict())
+    x = torch.rand(2, 17, 64, 64)
+    with torch.no_grad():
+        assert torch.allclose(wide.eval()(x), plain(x), atol=1e-5)
+    # and they train: one step moves the blocks' zero scale
+    wide.train()
+    opt = torch.optim.SGD(wide.parameters(), lr=0.1)
+    wide(x).square().mean().backward()
+    opt.step()
+    assert wide.context[0].bn2.weight.abs().sum() > 0
+
+
+def test_init_weights_from_a_checkpoint_and_its_errors(tmp_path):
+    plain = random_net(UNetConfig(width=4), seed=2)
+    ckpt = tmp_path / "last.ckpt"
+    torch.save({"state_dict": {f"net.{k}": v for k, v in plain.state_dict().items()}, "global_step": 5}, ckpt)
+    wide = DistanceUNet(UNetConfig(width=4, context_dilations=(3,)))
+    init_weights(wide, ckpt)
+    assert torch.equal(wide.state_dict()["head.weight"], plain.state_dict()["head.weight"])
+    with pytest.raises(ValueError, match=r"last\.ckpt.*another shape"):  # width 8 against 4
+        init_weights(DistanceUNet(UNetConfig(width=8)), ckpt)
+    with pytest.raises(FileNotFoundError, match="nowhere"):
+        init_weights(wide, tmp_path / "nowhere")
+    with pytest.raises(FileNotFoundError, match="model.safetensors"):
+        init_weights(wide, tmp_path)
+    bad = tmp_path / "other.ckpt"
+    torch.save({"state_dict": {"layer.weight": torch.zeros(1)}}, bad)
+    with pytest.raises(ValueError, match="other.ckpt.*no net"):
+        init_weights(wide, bad)
+
+
+def test_an_export_with_context_blocks_round_trips_and_an_older_config_is_the_plain_unet(tmp_path):
+    cfg = UNetConfig(width=4, context_dilations=(2, 4, 8))
+    net = random_net(cfg, seed=4)
+    folder = save_export(net, tmp_path / "e", ExportConfig(network=cfg, partition_m=DEFAULT_PARTITION_M))
+    assert json.loads((folder / "config.json").read_text())["network"]["context_dilations"] == [2, 4, 8]
+    loaded, ecfg = load_export(folder)
+    assert ecfg.network == cfg
+    x = torch.rand(1, 17, 48, 48)
+    with torch.no_grad():
+        assert torch.equal(net(x), loaded(x))
+    # a config.json written before the option: the plain UNet; its weights then do not fit
+    edit_config(folder, lambda d: d["network"].pop("context_dilations"))
+    with pytest.raises(ValueError, match="unexpected.*context"):
+        load_export(folder)
+
+
 @pytest.mark.parametrize(
-    "kwargs", [{"num_bins": 1}, {"num_bins": -1}, {"width": 0}, {"in_channels": 0}, {"num_targets": 0}]
+    "kwargs", [{"num_bins": 1}, {"num_bins": -1}, {"width": 0}, {"in_channels": 0}, {"num_targets": 0},
+               {"context_dilations": (2, 0)}]
 )
 def test_bad_unet_config_raises(kwargs):
     with pytest.raises(ValueError, match=next(iter(kwargs))):
@@ -289,6 +364,10 @@ def random_net(cfg: UNetConfig, seed: int = 0) -> DistanceUNet:
                 mod.bias.uniform_(-0.2, 0.2)
                 mod.num_batches_tracked.fill_(7)
     return net.eval()
+
+
+def export_of(net: DistanceUNet, folder: Path) -> Path:
+    return save_export(net, folder, ExportConfig(network=net.config, partition_m=DEFAULT_PARTITION_M))
 
 
 @pytest.fixture

@@ -580,15 +580,35 @@ def test_records_spl_and_path(oracle_runs, house):
 
 def test_predict_interval(house, episodes):
     """The distance source is called every third step from the end of a 4-turn look-around
-    on (steps 4, 7, 10, ...), never during the turns in place."""
+    on (steps 4, 7, 10, ...), never during the turns in place; the mid-term goal is
+    re-chosen on each of those steps that explores, and in between only when there is no
+    goal (the last one reached or failed)."""
     suite, eps = episodes
     suite = SuiteConfig(num_houses=1, episodes_per_house=3, max_steps=40)
     for spec in eps[:2]:
         src = Counting(OracleDistance(house.gt, house.td.grid))
         nav = Navigator(NavigatorConfig(strategy="oracle", predict_every_steps=3, look_around_turns=4), src)
+        chosen, modes = [], {}
+        choose, act = nav._choose, nav.act
+
+        def spy_choose(*args, nav=nav, choose=choose, chosen=chosen):
+            chosen.append((nav.step, nav.goal_rc is None))
+            return choose(*args)
+
+        def spy_act(obs, nav=nav, act=act, modes=modes):
+            step = nav.step
+            action = act(obs)
+            modes[step] = nav.mode
+            return action
+
+        nav._choose, nav.act = spy_choose, spy_act
         rec = run_episode(nav, gt_sim(house), spec, house.gt, suite)
         assert rec["steps"] >= 6
         assert src.calls == math.ceil((rec["steps"] - 4) / 3)
+        on_cadence = {t for t in modes if t >= 4 and (t - 4) % 3 == 0}
+        assert all(t in on_cadence or no_goal for t, no_goal in chosen)
+        exploring = {t for t in on_cadence if modes[t] in ("goal", "random")}
+        assert exploring and exploring <= {t for t, _ in chosen}
 
 
 class Scripted:

@@ -386,15 +386,17 @@ def test_continue_yaml_resumes_the_default_run_for_a_second_cosine_cycle(tiny_mo
     assert ecfg.provenance["global_step"] == 8
 
 
-@pytest.mark.parametrize("target, runs, configs, before", [
-    ("train-more", "default", ["continue.yaml"], "make train"),
-    ("train-extra", "long", ["continue.yaml", "extra.yaml"], "make train-more"),
+@pytest.mark.parametrize("target, runs, configs, before, flag", [
+    ("train-more", "default", ["continue.yaml"], "make train", "--ckpt_path"),
+    ("train-extra", "long", ["continue.yaml", "extra.yaml"], "make train-more", "--ckpt_path"),
+    ("train-context", "extra", ["continue.yaml", "extra.yaml", "context.yaml"], "make train-extra", "--model.init_from"),
 ])
-def test_make_resumes_the_newest_last_ckpt_or_says_there_is_none(tmp_path, target, runs, configs, before):
-    """The Makefile recipes of train-more and train-extra, with `echo` for Python: each names
-    the newest data/runs/<runs>/tb/version_*/checkpoints/last.ckpt and its configs after
-    default.yaml, and without a checkpoint (or, for train-extra, without the extra store) it
-    fails and says what to run first."""
+def test_make_resumes_the_newest_last_ckpt_or_says_there_is_none(tmp_path, target, runs, configs, before, flag):
+    """The Makefile recipes of train-more, train-extra (resumes) and train-context (a fresh
+    run initialised from a checkpoint), with `echo` for Python: each names the newest
+    data/runs/<runs>/tb/version_*/checkpoints/last.ckpt and its configs after default.yaml,
+    and without a checkpoint (or without the extra store) it fails and says what to run
+    first."""
     (tmp_path / "pyproject.toml").write_text("")
     (tmp_path / "stamp").write_text("")  # the installed environment, newer than pyproject.toml
     os.utime(tmp_path / "pyproject.toml", (1_000_000_000, 1_000_000_000))
@@ -406,7 +408,7 @@ def test_make_resumes_the_newest_last_ckpt_or_says_there_is_none(tmp_path, targe
         ck.parent.mkdir(parents=True)
         ck.write_bytes(b"")
         os.utime(ck, (mtime, mtime))
-    if target == "train-extra":
+    if target != "train-more":
         no_store = subprocess.run(make, capture_output=True, text=True)
         assert no_store.returncode != 0 and "run make data-extra first" in no_store.stderr
         extra = yaml.safe_load((REPO / "model/configs/extra.yaml").read_text())["data"]["stores"]
@@ -414,7 +416,50 @@ def test_make_resumes_the_newest_last_ckpt_or_says_there_is_none(tmp_path, targe
         (tmp_path / extra[1]).mkdir(parents=True)
     out = subprocess.run(make, capture_output=True, text=True, check=True).stdout
     assert "--config model/configs/default.yaml " + " ".join(f"--config model/configs/{c}" for c in configs) in out
-    assert f"--ckpt_path data/runs/{runs}/tb/version_0/checkpoints/last.ckpt" in out
+    assert f"{flag} data/runs/{runs}/tb/version_0/checkpoints/last.ckpt" in out
+
+
+def test_context_yaml_fine_tunes_a_plain_run_with_context_blocks(tiny_model_store, tmp_path):
+    """`make train-context`, shrunk: a plain run of 2 steps, then default.yaml + ... +
+    context.yaml initialised from its checkpoint: a fresh run (step 0 to 2) of the network
+    with the context blocks, whose other weights start as the plain run's, exported with
+    its dilations."""
+    first = main(args=fit_args(tiny_model_store, tmp_path / "plain", "--trainer.max_steps=2", "--trainer.num_sanity_val_steps=0",
+                               f"--export_dir={tmp_path / 'plain_export'}"))
+    (last,) = (tmp_path / "plain").rglob("*.ckpt")  # the default ModelCheckpoint: the final step
+    ctx = yaml.safe_load((REPO / "model/configs/context.yaml").read_text())
+    assert ctx["model"]["context_dilations"] == [2, 4, 8] and ctx["export_dir"] == "data/exports/context"
+    ctx["trainer"].update(max_steps=2, max_epochs=1)
+    ctx_cfg = tmp_path / "context.yaml"
+    ctx_cfg.write_text(yaml.safe_dump(_paths_into(ctx, tmp_path / "context", tmp_path / "export")))
+    seen = {}
+    init = module_mod.init_weights
+
+    def spy(net, source):
+        seen["source"] = source
+        seen["start"] = {k: v.clone() for k, v in net.state_dict().items()}
+        new = init(net, source)
+        seen["after"] = {k: v.clone() for k, v in net.state_dict().items()}
+        return new
+
+    module_mod.init_weights = spy
+    try:
+        cli = main(args=fit_args(tiny_model_store, tmp_path, "--trainer.num_sanity_val_steps=0", f"--model.init_from={last}", config=ctx_cfg))
+    finally:
+        module_mod.init_weights = init
+    assert cli.trainer.global_step == 2 and seen["source"] == str(last)
+    assert cli.model.new_weights and all(k.startswith("context.") for k in cli.model.new_weights)
+    plain = first.model.net.state_dict()
+    assert all(torch.equal(seen["after"][k], v) for k, v in plain.items())
+    _, ecfg = load_export(tmp_path / "export")
+    assert ecfg.network.context_dilations == (2, 4, 8) and ecfg.network.width == 4
+    # its checkpoint exports on its own: the init_from source is not needed again
+    from model.export_ckpt import export_checkpoint
+
+    (ctx_last,) = (tmp_path / "context").rglob("*.ckpt")
+    last.unlink()
+    net, cfg = load_export(export_checkpoint(ctx_last, tmp_path / "exp2", limit_val_batches=1, precision="32-true"))
+    assert cfg.network.context_dilations == (2, 4, 8)
 
 
 def test_a_linked_last_checkpoint_is_not_written_through(tiny_model_store, tmp_path):
