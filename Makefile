@@ -27,7 +27,7 @@ help:
 	@echo "make train-more  resume the newest data/runs/default last.ckpt for a second cosine cycle to 8,000 steps (another hour), export it"
 	@echo "make data-extra  a second store: 60,000 samples of train houses 600-1799 (about 25 min)"
 	@echo "make train-extra resume the newest data/runs/long last.ckpt on both stores to 12,000 steps (another hour), export it"
-	@echo "make train-context  fine-tune train-extra's model with the context blocks (the whole map in view, 3,000 steps, an hour), export it"
+	@echo "make train-context  fine-tune train-extra's model with the context blocks (a 309-cell field, 3,000 steps, an hour), export it"
 	@echo "make ablate      the five partitions and the regression variant, one table"
 	@echo "make eval        score every method on the default test suite (60 episodes) with $(EXPORT) (about 25 min)"
 	@echo "make eval-ablation  Ours-CF with every export of make ablate (table III)"

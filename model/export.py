@@ -56,6 +56,8 @@ class ExportConfig:
 
     def to_json(self) -> dict:
         d = asdict(self)
+        if not d["network"]["context_dilations"]:  # a plain UNet: the config.json older readers know
+            del d["network"]["context_dilations"]
         d["partition_m"] = None if self.partition_m is None else [("inf" if math.isinf(e) else e) for e in self.partition_m]
         return {"format": EXPORT_FORMAT, "format_version": EXPORT_VERSION, **d}
 

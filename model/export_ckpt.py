@@ -31,8 +31,7 @@ def export_checkpoint(ckpt: Path, out: Path, limit_val_batches: int = 60, precis
     raw = torch.load(ckpt, map_location="cpu", weights_only=False)
     if "datamodule_hyper_parameters" not in raw:
         raise ValueError(f"checkpoint {ckpt} has no saved data-module hyperparameters: not a distnav training checkpoint")
-    # the checkpoint holds every weight: a fine-tuned run's init_from source is not read again
-    model = DistanceModel.load_from_checkpoint(ckpt, map_location="cpu", init_from=None)
+    model = DistanceModel.load_from_checkpoint(ckpt, map_location="cpu")  # init_from is not read again
     known = set(inspect.signature(DistanceDataModule.__init__).parameters) - {"self"}
     dm_hp = {k: v for k, v in raw["datamodule_hyper_parameters"].items() if k in known}
     dm = DistanceDataModule(**{**dm_hp, "num_workers": min(int(dm_hp.get("num_workers", 0)), 2)})

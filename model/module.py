@@ -52,7 +52,10 @@ def _source_state(path: Path) -> dict[str, torch.Tensor]:
     if not path.is_file():
         raise FileNotFoundError(f"init_from {path}: no such export folder or checkpoint")
     # a checkpoint this module wrote (hyperparameters included, hence not weights_only)
-    ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as e:  # not a torch file at all
+        raise ValueError(f"init_from {path}: not an export folder or a readable checkpoint ({type(e).__name__}: {e})") from e
     state = ckpt.get("state_dict") if isinstance(ckpt, dict) else None
     if not isinstance(state, dict) or not any(k.startswith("net.") for k in state):
         raise ValueError(f"init_from {path}: not a checkpoint of model.module.DistanceModel (no net.* weights)")
@@ -74,8 +77,11 @@ def init_weights(net: torch.nn.Module, source: str | Path) -> list[str]:
         names = (unknown + wrong)[:4]
         raise ValueError(
             f"init_from {path}: weights that this network does not have or has in another shape "
-            f"(another width, partition or head?): {names}{' ...' if len(unknown) + len(wrong) > 4 else ''}"
+            f"(another width, partition, head or context_dilations?): {names}{' ...' if len(unknown) + len(wrong) > 4 else ''}"
         )
+    absent = sorted(k for k in own if k not in state and not k.startswith("context."))
+    if absent:
+        raise ValueError(f"init_from {path}: lacks weights of this network outside the context blocks: {absent[:4]}")
     net.load_state_dict(state, strict=False)
     return sorted(k for k in own if k not in state)
 
@@ -111,8 +117,7 @@ class DistanceModel(L.LightningModule):
             raise ValueError(f"need warmup_steps >= 0 and 0 <= min_lr_fraction <= 1, got {warmup_steps}, {min_lr_fraction}")
         nb = 0 if regression else len(self.partition)
         self.net = DistanceUNet(UNetConfig(num_bins=nb, width=width, context_dilations=tuple(context_dilations)))
-        if init_from:
-            self.new_weights = init_weights(self.net, init_from)
+        self.new_weights: list[str] = init_weights(self.net, init_from) if init_from else []
         if channels_last:
             self.net = self.net.to(memory_format=torch.channels_last)
         self.register_buffer("weights", bin_weights(max(nb, 2)), persistent=False)
@@ -120,6 +125,13 @@ class DistanceModel(L.LightningModule):
         self.validated_at_step: int | None = None
         self._abs_err = [0.0, 0.0]
         self._panel: dict | None = None
+
+    @classmethod
+    def load_from_checkpoint(cls, checkpoint_path, *args, **kwargs):
+        """As Lightning's, except that a fine-tuned run's `init_from` is not read again:
+        the checkpoint holds every weight (and the source may be gone)."""
+        kwargs.setdefault("init_from", None)
+        return super().load_from_checkpoint(checkpoint_path, *args, **kwargs)
 
     def forward(self, maps: torch.Tensor) -> torch.Tensor:
         x = maps.float()

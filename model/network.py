@@ -13,7 +13,8 @@ Receptive field. This UNet alone sees 85 x 85 cells (4.2 m; 98 % of an output's 
 gradient comes from within 1 m of the cell): too little to tell a frontier 4 m from a
 tv from one 8 m from it. `context_dilations` adds, at the 1/8 level, one residual block
 per dilation (a 3 x 3 convolution of that dilation, then a 1 x 1 one): (2, 4, 8) widens
-the field to 309 cells, more than the 240-cell map, for 18 % more arithmetic (5.9 against
+the field to 309 cells: a cell near the map's centre sees the whole 240-cell map, a corner
+cell 150 x 150 cells (7.5 m) of it; for 18 % more arithmetic (5.9 against
 5.0 GFLOP per map) and twice the parameters (1.01 M against 0.52 M at width 16). Each
 block's last BatchNorm starts at zero, so a network with context blocks added to trained
 weights computes at first exactly what those weights did (fine-tuning, model/module.py
@@ -40,9 +41,10 @@ class UNetConfig:
     context_dilations: tuple[int, ...] = ()  # residual dilated blocks at 1/8, e.g. (2, 4, 8)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "context_dilations", tuple(int(d) for d in self.context_dilations))
-        if any(d < 1 for d in self.context_dilations):
-            raise ValueError(f"context_dilations must be >= 1, got {list(self.context_dilations)}")
+        dil = self.context_dilations
+        if not isinstance(dil, (list, tuple)) or any(isinstance(d, bool) or not isinstance(d, int) or d < 1 for d in dil):
+            raise ValueError(f"context_dilations must be a list of integers >= 1, got {dil!r}")
+        object.__setattr__(self, "context_dilations", tuple(dil))
         if self.in_channels < 1 or self.num_targets < 1:
             raise ValueError(f"in_channels and num_targets must be >= 1, got {self.in_channels}, {self.num_targets}")
         if self.num_bins == 1 or self.num_bins < 0:

@@ -120,15 +120,18 @@ def test_downsampling_skip_equals_a_strided_1x1_convolution():
             assert torch.allclose(block(x), ref, atol=1e-6)
 
 
-def input_extent(net: DistanceUNet, size: int = 240) -> tuple[int, int]:
-    """First and last input row whose values change the centre cell's output (the
-    receptive field), every BatchNorm scale at 1 so that no branch is switched off."""
+def input_extent(net: DistanceUNet, size: int = 240, cell: int | None = None) -> tuple[int, int]:
+    """First and last input row whose values change the output at (cell, cell), the
+    centre by default (the receptive field), every BatchNorm scale at 1 so that no branch
+    is switched off."""
+    cell = size // 2 if cell is None else cell
     for m in net.modules():
-        if isinstance(m, torch.nn.BatchNorm2d):
+        if isinstance(m, torch.nn.BatchNorm2d):  # scale 1 and a positive shift: no branch off, no ReLU dead
             torch.nn.init.ones_(m.weight)
+            torch.nn.init.constant_(m.bias, 0.5)
     net.eval()
     x = (torch.rand(1, 17, size, size, generator=torch.Generator().manual_seed(0)) < 0.2).float().requires_grad_(True)
-    net(x)[0, :, size // 2, size // 2].sum().backward()
+    net(x)[0, :, cell, cell].sum().backward()
     rows = (x.grad.abs().sum(dim=(0, 1, 3)) > 0).nonzero().flatten()
     return int(rows.min()), int(rows.max())
 
@@ -136,9 +139,12 @@ def input_extent(net: DistanceUNet, size: int = 240) -> tuple[int, int]:
 def test_context_blocks_widen_the_receptive_field_to_the_whole_map():
     """The plain UNet sees 85 cells (4.2 m) around a cell; with context blocks of dilation
     2, 4, 8 at 1/8 the centre's output depends on the whole 240-cell map."""
+    torch.manual_seed(0)
     lo, hi = input_extent(DistanceUNet(UNetConfig(width=4)))
     assert hi - lo + 1 == 85 and lo < 120 < hi  # (74, 158): the strides put it off centre
     assert input_extent(DistanceUNet(UNetConfig(width=4, context_dilations=(2, 4, 8)))) == (0, 239)
+    # a corner cell: 150 cells of the map (7.5 m), against 43 without
+    assert input_extent(DistanceUNet(UNetConfig(width=4, context_dilations=(2, 4, 8))), cell=0) == (0, 150)
 
 
 def test_context_blocks_start_as_the_identity_of_the_weights_they_are_added_to(tmp_path):
@@ -171,6 +177,13 @@ def test_init_weights_from_a_checkpoint_and_its_errors(tmp_path):
         init_weights(wide, tmp_path / "nowhere")
     with pytest.raises(FileNotFoundError, match="model.safetensors"):
         init_weights(wide, tmp_path)
+    partial = tmp_path / "partial.ckpt"  # a weight outside the context blocks missing
+    torch.save({"state_dict": {f"net.{k}": v for k, v in plain.state_dict().items() if k != "head.weight"}}, partial)
+    with pytest.raises(ValueError, match=r"partial\.ckpt.*lacks.*head\.weight"):
+        init_weights(DistanceUNet(UNetConfig(width=4)), partial)
+    (tmp_path / "text.ckpt").write_text("not a checkpoint")
+    with pytest.raises(ValueError, match=r"text\.ckpt: not an export folder or a readable checkpoint"):
+        init_weights(wide, tmp_path / "text.ckpt")
     bad = tmp_path / "other.ckpt"
     torch.save({"state_dict": {"layer.weight": torch.zeros(1)}}, bad)
     with pytest.raises(ValueError, match="other.ckpt.*no net"):
@@ -187,15 +200,21 @@ def test_an_export_with_context_blocks_round_trips_and_an_older_config_is_the_pl
     x = torch.rand(1, 17, 48, 48)
     with torch.no_grad():
         assert torch.equal(net(x), loaded(x))
-    # a config.json written before the option: the plain UNet; its weights then do not fit
+    # a config.json without the option is the plain UNet: context weights do not fit it
     edit_config(folder, lambda d: d["network"].pop("context_dilations"))
     with pytest.raises(ValueError, match="unexpected.*context"):
         load_export(folder)
+    # a plain export writes no context_dilations (the config.json of every earlier
+    # distnav, which still reads it) and loads as the plain UNet
+    plain = save_export(random_net(UNetConfig(width=4)), tmp_path / "plain",
+                        ExportConfig(network=UNetConfig(width=4), partition_m=DEFAULT_PARTITION_M))
+    assert "context_dilations" not in json.loads((plain / "config.json").read_text())["network"]
+    assert load_export(plain)[1].network.context_dilations == ()
 
 
 @pytest.mark.parametrize(
     "kwargs", [{"num_bins": 1}, {"num_bins": -1}, {"width": 0}, {"in_channels": 0}, {"num_targets": 0},
-               {"context_dilations": (2, 0)}]
+               {"context_dilations": (2, 0)}, {"context_dilations": (2.5,)}, {"context_dilations": (True,)}]
 )
 def test_bad_unet_config_raises(kwargs):
     with pytest.raises(ValueError, match=next(iter(kwargs))):

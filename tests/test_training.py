@@ -420,11 +420,12 @@ def test_make_resumes_the_newest_last_ckpt_or_says_there_is_none(tmp_path, targe
 
 
 def test_context_yaml_fine_tunes_a_plain_run_with_context_blocks(tiny_model_store, tmp_path):
-    """`make train-context`, shrunk: a plain run of 2 steps, then default.yaml + ... +
-    context.yaml initialised from its checkpoint: a fresh run (step 0 to 2) of the network
+    """`make train-context`, shrunk: a plain run of 3 steps, then default.yaml + ... +
+    context.yaml initialised from its checkpoint: a fresh run (step 0 to 2, not 3 to 5) of the network
     with the context blocks, whose other weights start as the plain run's, exported with
     its dilations."""
-    first = main(args=fit_args(tiny_model_store, tmp_path / "plain", "--trainer.max_steps=2", "--trainer.num_sanity_val_steps=0",
+    first = main(args=fit_args(tiny_model_store, tmp_path / "plain", "--trainer.max_steps=3", "--trainer.max_epochs=2",
+                               "--trainer.num_sanity_val_steps=0",
                                f"--export_dir={tmp_path / 'plain_export'}"))
     (last,) = (tmp_path / "plain").rglob("*.ckpt")  # the default ModelCheckpoint: the final step
     ctx = yaml.safe_load((REPO / "model/configs/context.yaml").read_text())
@@ -437,7 +438,6 @@ def test_context_yaml_fine_tunes_a_plain_run_with_context_blocks(tiny_model_stor
 
     def spy(net, source):
         seen["source"] = source
-        seen["start"] = {k: v.clone() for k, v in net.state_dict().items()}
         new = init(net, source)
         seen["after"] = {k: v.clone() for k, v in net.state_dict().items()}
         return new

@@ -1,7 +1,7 @@
 # A wider view for the default model: the plain UNet sees 4.2 m around a cell (model/network.py),
 # too little for the 2-8 m bins that choose among frontiers. This run adds three residual
 # dilated blocks at the 1/8 level (dilations 2, 4, 8: a field of 309 cells, the whole
-# 240-cell map), initialises every other weight from make train-extra's last checkpoint
+# map for cells near its centre), initialises every other weight from make train-extra's last checkpoint
 # (the added blocks start as the identity, so step 0 is that model) and fine-tunes on both
 # stores: 3,000 steps, a warm-up of 100 and a cosine from 3e-4 down to 5 %. Exported to
 # data/exports/context (copy it to data/exports/default to ship it).
