@@ -9,6 +9,7 @@ metrics after binning its prediction with the default partition.
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -60,6 +61,21 @@ def _source_state(path: Path) -> dict[str, torch.Tensor]:
     if not isinstance(state, dict) or not any(k.startswith("net.") for k in state):
         raise ValueError(f"init_from {path}: not a checkpoint of model.module.DistanceModel (no net.* weights)")
     return {k[4:]: v for k, v in state.items() if k.startswith("net.")}
+
+
+def source_partition(source: str | Path) -> tuple[float, ...] | None:
+    """The distance partition an init_from source was trained for (None: regression), from
+    an export's config.json or a checkpoint's hyperparameters."""
+    path = Path(source)
+    if path.is_dir():
+        cfg_path = path / "config.json"
+        if not cfg_path.is_file():
+            raise FileNotFoundError(f"init_from {path}: an export folder needs config.json")
+        return ExportConfig.from_json(json.loads(cfg_path.read_text()), str(cfg_path)).partition_m
+    hp = torch.load(path, map_location="cpu", weights_only=False).get("hyper_parameters", {})
+    if hp.get("regression"):
+        return None
+    return validate_partition(hp.get("partition_m", DEFAULT_PARTITION_M))
 
 
 def init_weights(net: torch.nn.Module, source: str | Path) -> list[str]:
@@ -117,7 +133,13 @@ class DistanceModel(L.LightningModule):
             raise ValueError(f"need warmup_steps >= 0 and 0 <= min_lr_fraction <= 1, got {warmup_steps}, {min_lr_fraction}")
         nb = 0 if regression else len(self.partition)
         self.net = DistanceUNet(UNetConfig(num_bins=nb, width=width, context_dilations=tuple(context_dilations)))
-        self.new_weights: list[str] = init_weights(self.net, init_from) if init_from else []
+        self.new_weights: list[str] = []
+        if init_from:
+            self.new_weights = init_weights(self.net, init_from)  # checks the file first
+            mine = None if regression else tuple(self.partition)
+            theirs = source_partition(init_from)
+            if theirs != mine:
+                raise ValueError(f"init_from {init_from}: trained for the partition {theirs} (None: regression), this model has {mine}")
         if channels_last:
             self.net = self.net.to(memory_format=torch.channels_last)
         self.register_buffer("weights", bin_weights(max(nb, 2)), persistent=False)

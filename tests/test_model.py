@@ -190,6 +190,17 @@ def test_init_weights_from_a_checkpoint_and_its_errors(tmp_path):
         init_weights(wide, bad)
 
 
+def test_a_model_refuses_an_init_from_source_of_another_partition(tmp_path):
+    """Same head shape (5 bins), other edges: the weights would load and mean other bins."""
+    from model.module import DistanceModel
+
+    source = export_of(random_net(UNetConfig(width=4)), tmp_path / "default_bins")
+    ok = DistanceModel(width=4, context_dilations=[2], init_from=str(source))
+    assert ok.new_weights and all(k.startswith("context.0.") for k in ok.new_weights)
+    with pytest.raises(ValueError, match=r"default_bins: trained for the partition \(1\.0, 2\.0, 4\.0, 8\.0, inf\)"):
+        DistanceModel(width=4, partition_m=[0.5, 1.0, 2.0, 4.0, math.inf], init_from=str(source))
+
+
 def test_an_export_with_context_blocks_round_trips_and_an_older_config_is_the_plain_unet(tmp_path):
     cfg = UNetConfig(width=4, context_dilations=(2, 4, 8))
     net = random_net(cfg, seed=4)
