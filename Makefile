@@ -81,12 +81,20 @@ TRAIN_ARGS ?=
 train: $(STAMP)
 	$(PY) -m model.train fit --config model/configs/default.yaml $(TRAIN_ARGS)
 
+# Continued runs: each finds the newest last.ckpt of the run before it (into $$ckpt) or stops
+# and says what to run first; $(1) the run folder under data/runs, $(2) the make target that
+# makes it. The config chains: each run's YAML is given after those of the runs before.
+newest_last_ckpt = ckpt=$$(ls -t data/runs/$(1)/tb/version_*/checkpoints/last.ckpt 2>/dev/null | head -n 1); \
+	test -n "$$ckpt" || { echo "$@: no data/runs/$(1)/tb/version_*/checkpoints/last.ckpt: run make $(2) first" >&2; exit 1; }
+need_extra_store = test -d "$(EXTRA_OUT)" || { echo "$@: no $(EXTRA_OUT): run make data-extra first" >&2; exit 1; }
+MORE_CONFIGS := --config model/configs/default.yaml --config model/configs/continue.yaml
+EXTRA_CONFIGS := $(MORE_CONFIGS) --config model/configs/extra.yaml
+
 # A second cosine cycle to 8,000 steps from make train's last checkpoint (model/configs/continue.yaml)
 train-more: $(STAMP)
-	@ckpt=$$(ls -t data/runs/default/tb/version_*/checkpoints/last.ckpt 2>/dev/null | head -n 1); \
-	test -n "$$ckpt" || { echo "train-more: no data/runs/default/tb/version_*/checkpoints/last.ckpt: run make train first" >&2; exit 1; }; \
+	@$(call newest_last_ckpt,default,train); \
 	echo "[train-more] resuming $$ckpt"; \
-	$(PY) -m model.train fit --config model/configs/default.yaml --config model/configs/continue.yaml --ckpt_path "$$ckpt" $(TRAIN_ARGS)
+	$(PY) -m model.train fit $(MORE_CONFIGS) --ckpt_path "$$ckpt" $(TRAIN_ARGS)
 
 # More data (optional, after train-more): 60,000 samples of train houses 600-1799 (about 25 min)
 # (model/configs/extra.yaml names this path)
@@ -96,20 +104,18 @@ data-extra: $(STAMP)
 
 # A third cosine cycle to 12,000 steps on both stores from train-more's last checkpoint (model/configs/extra.yaml)
 train-extra: $(STAMP)
-	@ckpt=$$(ls -t data/runs/long/tb/version_*/checkpoints/last.ckpt 2>/dev/null | head -n 1); \
-	test -n "$$ckpt" || { echo "train-extra: no data/runs/long/tb/version_*/checkpoints/last.ckpt: run make train-more first" >&2; exit 1; }; \
-	test -d "$(EXTRA_OUT)" || { echo "train-extra: no $(EXTRA_OUT): run make data-extra first" >&2; exit 1; }; \
+	@$(call newest_last_ckpt,long,train-more); \
+	$(need_extra_store); \
 	echo "[train-extra] resuming $$ckpt"; \
-	$(PY) -m model.train fit --config model/configs/default.yaml --config model/configs/continue.yaml --config model/configs/extra.yaml --ckpt_path "$$ckpt" $(TRAIN_ARGS)
+	$(PY) -m model.train fit $(EXTRA_CONFIGS) --ckpt_path "$$ckpt" $(TRAIN_ARGS)
 
 # The wider view (model/configs/context.yaml): a fresh run of the network with context blocks,
 # its other weights from train-extra's last checkpoint; exported to data/exports/context
 train-context: $(STAMP)
-	@ckpt=$$(ls -t data/runs/extra/tb/version_*/checkpoints/last.ckpt 2>/dev/null | head -n 1); \
-	test -n "$$ckpt" || { echo "train-context: no data/runs/extra/tb/version_*/checkpoints/last.ckpt: run make train-extra first" >&2; exit 1; }; \
-	test -d "$(EXTRA_OUT)" || { echo "train-context: no $(EXTRA_OUT): run make data-extra first" >&2; exit 1; }; \
+	@$(call newest_last_ckpt,extra,train-extra); \
+	$(need_extra_store); \
 	echo "[train-context] initialising from $$ckpt"; \
-	$(PY) -m model.train fit --config model/configs/default.yaml --config model/configs/continue.yaml --config model/configs/extra.yaml --config model/configs/context.yaml --model.init_from "$$ckpt" $(TRAIN_ARGS)
+	$(PY) -m model.train fit $(EXTRA_CONFIGS) --config model/configs/context.yaml --model.init_from "$$ckpt" $(TRAIN_ARGS)
 
 ABLATE_ARGS ?=
 ablate: $(STAMP)

@@ -99,9 +99,9 @@ def load_export(folder: str | Path, device: str | torch.device = "cpu") -> tuple
     """The network in eval mode and its config; clear errors for anything inconsistent."""
     folder = Path(folder)
     cfg_path, w_path = folder / "config.json", folder / "model.safetensors"
-    for p in (cfg_path, w_path):
-        if not p.is_file():
-            raise FileNotFoundError(f"export {folder}: missing {p.name}")
+    missing = [p.name for p in (cfg_path, w_path) if not p.is_file()]
+    if missing:
+        raise FileNotFoundError(f"export {folder}: missing {' and '.join(missing)}")
     try:
         raw = json.loads(cfg_path.read_text())
     except json.JSONDecodeError as e:

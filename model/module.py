@@ -9,7 +9,6 @@ metrics after binning its prediction with the default partition.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -18,7 +17,7 @@ import torch
 
 from datagen.bins import DEFAULT_PARTITION_M, validate_partition
 from datagen.categories import TARGET_CATEGORIES
-from model.export import ExportConfig, save_export
+from model.export import ExportConfig, load_export, save_export
 from model.losses import (
     bin_weights, bins_from_distance, confusion, confusion_metrics, regression_loss, weighted_ce_loss,
 )
@@ -41,15 +40,16 @@ def lr_factor(step: int, schedule: str, warmup_steps: int, total_steps: int, min
     return min_fraction + (1.0 - min_fraction) * 0.5 * (1.0 + math.cos(math.pi * t))
 
 
-def _source_state(path: Path) -> dict[str, torch.Tensor]:
-    """The network weights of an export folder or a Lightning checkpoint of this module."""
+def _read_source(path: Path) -> tuple[dict[str, torch.Tensor], tuple[float, ...] | None]:
+    """The network weights of an export folder (read by model.export.load_export) or of a
+    Lightning checkpoint of this module, and the distance partition they were trained for
+    (None: regression)."""
     if path.is_dir():
-        from safetensors.torch import load_file
-
-        w = path / "model.safetensors"
-        if not w.is_file():
-            raise FileNotFoundError(f"init_from {path}: an export folder needs model.safetensors")
-        return load_file(str(w))
+        try:
+            net, cfg = load_export(path)
+        except (FileNotFoundError, ValueError) as e:
+            raise type(e)(f"init_from {path}: {e}") from e
+        return net.state_dict(), cfg.partition_m
     if not path.is_file():
         raise FileNotFoundError(f"init_from {path}: no such export folder or checkpoint")
     # a checkpoint this module wrote (hyperparameters included, hence not weights_only)
@@ -60,32 +60,19 @@ def _source_state(path: Path) -> dict[str, torch.Tensor]:
     state = ckpt.get("state_dict") if isinstance(ckpt, dict) else None
     if not isinstance(state, dict) or not any(k.startswith("net.") for k in state):
         raise ValueError(f"init_from {path}: not a checkpoint of model.module.DistanceModel (no net.* weights)")
-    return {k[4:]: v for k, v in state.items() if k.startswith("net.")}
+    hp = ckpt.get("hyper_parameters", {})
+    partition = None if hp.get("regression") else validate_partition(hp.get("partition_m", DEFAULT_PARTITION_M))
+    return {k[4:]: v for k, v in state.items() if k.startswith("net.")}, partition
 
 
-def source_partition(source: str | Path) -> tuple[float, ...] | None:
-    """The distance partition an init_from source was trained for (None: regression), from
-    an export's config.json or a checkpoint's hyperparameters."""
-    path = Path(source)
-    if path.is_dir():
-        cfg_path = path / "config.json"
-        if not cfg_path.is_file():
-            raise FileNotFoundError(f"init_from {path}: an export folder needs config.json")
-        return ExportConfig.from_json(json.loads(cfg_path.read_text()), str(cfg_path)).partition_m
-    hp = torch.load(path, map_location="cpu", weights_only=False).get("hyper_parameters", {})
-    if hp.get("regression"):
-        return None
-    return validate_partition(hp.get("partition_m", DEFAULT_PARTITION_M))
-
-
-def init_weights(net: torch.nn.Module, source: str | Path) -> list[str]:
+def init_weights(net: torch.nn.Module, source: str | Path) -> tuple[list[str], tuple[float, ...] | None]:
     """Fine-tuning: load every weight of `source` (an export folder or a checkpoint) into
     `net`; each must exist in `net` with the same shape (the same width and partition).
     The weights `net` has beyond them (context blocks added, see model/network.py) keep
-    their initialisation; their state-dict names are returned (the module keeps them as
-    `new_weights`)."""
+    their initialisation. Returns their state-dict names (the module keeps them as
+    `new_weights`) and the partition the source was trained for (None: regression)."""
     path = Path(source)
-    state = _source_state(path)
+    state, partition = _read_source(path)
     own = net.state_dict()
     unknown = sorted(set(state) - set(own))
     wrong = sorted(k for k in set(state) & set(own) if state[k].shape != own[k].shape)
@@ -99,7 +86,7 @@ def init_weights(net: torch.nn.Module, source: str | Path) -> list[str]:
     if absent:
         raise ValueError(f"init_from {path}: lacks weights of this network outside the context blocks: {absent[:4]}")
     net.load_state_dict(state, strict=False)
-    return sorted(k for k in own if k not in state)
+    return sorted(k for k in own if k not in state), partition
 
 
 class DistanceModel(L.LightningModule):
@@ -135,9 +122,8 @@ class DistanceModel(L.LightningModule):
         self.net = DistanceUNet(UNetConfig(num_bins=nb, width=width, context_dilations=tuple(context_dilations)))
         self.new_weights: list[str] = []
         if init_from:
-            self.new_weights = init_weights(self.net, init_from)  # checks the file first
+            self.new_weights, theirs = init_weights(self.net, init_from)
             mine = None if regression else tuple(self.partition)
-            theirs = source_partition(init_from)
             if theirs != mine:
                 raise ValueError(f"init_from {init_from}: trained for the partition {theirs} (None: regression), this model has {mine}")
         if channels_last:

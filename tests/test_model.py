@@ -150,7 +150,8 @@ def test_context_blocks_widen_the_receptive_field_to_the_whole_map():
 def test_context_blocks_start_as_the_identity_of_the_weights_they_are_added_to(tmp_path):
     plain = random_net(UNetConfig(width=4), seed=1)
     wide = DistanceUNet(UNetConfig(width=4, context_dilations=(2, 4, 8)))
-    new = init_weights(wide, export_of(plain, tmp_path / "plain"))
+    new, partition = init_weights(wide, export_of(plain, tmp_path / "plain"))
+    assert partition == DEFAULT_PARTITION_M
     assert new and all(k.startswith("context.") for k in new)
     assert set(new) == set(wide.state_dict()) - set(plain.state_dict())
     x = torch.rand(2, 17, 64, 64)
