@@ -14,7 +14,7 @@ PYTEST_ARGS ?=
 WORKERS     ?= 2
 DATA_OUT    ?= data/datasets/default
 
-.PHONY: help install demo draw stats bench bench-world bench-data bench-train bench-nav data data-paper data-extra inspect train train-more train-extra train-context ablate eval eval-ablation test clean-venv
+.PHONY: help install demo draw stats bench bench-world bench-data bench-train bench-nav data data-paper data-extra inspect train train-more train-extra train-context train-unseen ablate eval eval-ablation test clean-venv
 
 help:
 	@echo "make demo        the whole pipeline, small (6 min on 2 cores once installed): houses drawn, data, training, evaluation, report"
@@ -28,6 +28,7 @@ help:
 	@echo "make data-extra  a second store: 60,000 samples of train houses 600-1799 (about 25 min)"
 	@echo "make train-extra resume the newest data/runs/long last.ckpt on both stores to 12,000 steps (another hour), export it"
 	@echo "make train-context  fine-tune train-extra's model with the context blocks (a 309-cell field, 3,000 steps, an hour), export it"
+	@echo "make train-unseen   fine-tune train-context's model with the loss on targets not yet on the map (2,400 steps, 45 min), export it"
 	@echo "make ablate      the five partitions and the regression variant, one table"
 	@echo "make eval        score every method on the default test suite (60 episodes) with $(EXPORT) (about 25 min)"
 	@echo "make eval-ablation  Ours-CF with every export of make ablate (table III)"
@@ -116,6 +117,14 @@ train-context: $(STAMP)
 	$(need_extra_store); \
 	echo "[train-context] initialising from $$ckpt"; \
 	$(PY) -m model.train fit $(EXTRA_CONFIGS) --config model/configs/context.yaml --model.init_from "$$ckpt" $(TRAIN_ARGS)
+
+# The loss on what the navigator asks (model/configs/unseen.yaml): the pairs whose target is
+# not on the map yet, fine-tuned from train-context's last checkpoint; exported to data/exports/unseen
+train-unseen: $(STAMP)
+	@$(call newest_last_ckpt,context,train-context); \
+	$(need_extra_store); \
+	echo "[train-unseen] initialising from $$ckpt"; \
+	$(PY) -m model.train fit $(EXTRA_CONFIGS) --config model/configs/context.yaml --config model/configs/unseen.yaml --model.init_from "$$ckpt" $(TRAIN_ARGS)
 
 ABLATE_ARGS ?=
 ablate: $(STAMP)

@@ -6,6 +6,9 @@
   averaged over those cells, per target group, then over targets.
 - The regression variant predicts metres per target; its loss is a masked Huber loss on
   the distance clipped to `max_distance_m` (+inf counts as that maximum).
+- Pairs (sample, target) may be weighted (`pair_weight`, (B, T)): the navigator asks for the
+  distance to a target only while none of it is on its map, and `target_seen` tells the
+  pairs whose target already is (their distance is a distance transform of the map).
 - Metrics: a bin confusion matrix accumulated over B_exp, from which per-bin precision and
   recall (the paper's table I) and per-target accuracy follow.
 """
@@ -26,30 +29,49 @@ def bins_from_distance(distance_m: torch.Tensor, partition_m: Sequence[float]) -
     return torch.bucketize(distance_m, edges, right=True)
 
 
-def masked_mean(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+def target_seen(maps: torch.Tensor, n_targets: int, first_channel: int = 2) -> torch.Tensor:
+    """(B, T) bool: whether any cell of target t's channel (first_channel + t) is on the map."""
+    return maps[:, first_channel : first_channel + n_targets].flatten(2).any(-1).bool()  # uint8 maps: any() is uint8
+
+
+def masked_mean(values: torch.Tensor, mask: torch.Tensor, pair_weight: torch.Tensor | None = None) -> torch.Tensor:
     """Mean of `values` over the masked cells of each target group, then over targets.
 
-    values (B, T, H, W); mask (B, H, W). A batch without a masked cell gives 0 (and no
-    gradient), not NaN.
+    values (B, T, H, W); mask (B, H, W); pair_weight (B, T) or None (all 1): a weighted
+    mean per target over the samples' masked cells. A target without a masked cell of
+    positive weight in the batch gives 0 (and no gradient), not NaN.
     """
     m = mask.unsqueeze(1).to(values.dtype)
+    if pair_weight is not None:
+        m = m * pair_weight.to(values.dtype)[:, :, None, None]
     count = m.sum(dim=(0, 2, 3)).clamp_min(1.0)
     per_target = (values * m).sum(dim=(0, 2, 3)) / count
     return per_target.mean()
 
 
-def weighted_ce_loss(logits: torch.Tensor, bins: torch.Tensor, mask: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
-    """logits (B, T, n_b, H, W), bins (B, T, H, W) int64, mask (B, H, W) bool."""
+def weighted_ce(logits: torch.Tensor, bins: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+    """Per-cell class-weighted cross-entropy (B, T, H W) of logits (B, T, n_b, H, W) against
+    bins (B, T, H, W) int64."""
     b, t, nb, h, w = logits.shape
     ce = F.cross_entropy(logits.reshape(b * t, nb, h, w).float(), bins.reshape(b * t, h, w), reduction="none")
-    ce = ce.view(b, t, h, w) * weights[bins]
-    return masked_mean(ce, mask)
+    return ce.view(b, t, h, w) * weights[bins]
 
 
-def regression_loss(pred_m: torch.Tensor, distance_m: torch.Tensor, mask: torch.Tensor, max_distance_m: float, huber_delta_m: float = 1.0) -> torch.Tensor:
+def weighted_ce_loss(logits: torch.Tensor, bins: torch.Tensor, mask: torch.Tensor, weights: torch.Tensor,
+                     pair_weight: torch.Tensor | None = None) -> torch.Tensor:
+    """logits (B, T, n_b, H, W), bins (B, T, H, W) int64, mask (B, H, W) bool."""
+    return masked_mean(weighted_ce(logits, bins, weights), mask, pair_weight)
+
+
+def huber_error(pred_m: torch.Tensor, distance_m: torch.Tensor, max_distance_m: float, huber_delta_m: float = 1.0) -> torch.Tensor:
+    """Per-cell Huber error (B, T, H, W) against the distance clipped to max_distance_m."""
     target = distance_m.clamp(max=max_distance_m)  # +inf -> the maximum
-    err = F.huber_loss(pred_m.float(), target.float(), reduction="none", delta=huber_delta_m)
-    return masked_mean(err, mask)
+    return F.huber_loss(pred_m.float(), target.float(), reduction="none", delta=huber_delta_m)
+
+
+def regression_loss(pred_m: torch.Tensor, distance_m: torch.Tensor, mask: torch.Tensor, max_distance_m: float,
+                    huber_delta_m: float = 1.0, pair_weight: torch.Tensor | None = None) -> torch.Tensor:
+    return masked_mean(huber_error(pred_m, distance_m, max_distance_m, huber_delta_m), mask, pair_weight)
 
 
 def bin_weights(n_bins: int, device=None) -> torch.Tensor:
@@ -57,9 +79,10 @@ def bin_weights(n_bins: int, device=None) -> torch.Tensor:
 
 
 def confusion(pred_bins: torch.Tensor, bins: torch.Tensor, mask: torch.Tensor, n_bins: int) -> torch.Tensor:
-    """(T, n_b, n_b) int64 counts [target, true bin, predicted bin] over the masked cells."""
+    """(T, n_b, n_b) int64 counts [target, true bin, predicted bin] over the masked cells;
+    mask (B, H, W) for every target alike or (B, T, H, W) per target."""
     t = bins.shape[1]
-    m = mask.unsqueeze(1).expand_as(bins)
+    m = mask.unsqueeze(1).expand_as(bins) if mask.dim() == 3 else mask
     tgt = torch.arange(t, device=bins.device).view(1, t, 1, 1).expand_as(bins)
     idx = (tgt[m] * n_bins + bins[m]) * n_bins + pred_bins[m]
     return torch.bincount(idx, minlength=t * n_bins * n_bins).view(t, n_bins, n_bins)

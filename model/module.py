@@ -19,7 +19,7 @@ from datagen.bins import DEFAULT_PARTITION_M, validate_partition
 from datagen.categories import TARGET_CATEGORIES
 from model.export import ExportConfig, load_export, save_export
 from model.losses import (
-    bin_weights, bins_from_distance, confusion, confusion_metrics, regression_loss, weighted_ce_loss,
+    bin_weights, bins_from_distance, confusion, confusion_metrics, regression_loss, target_seen, weighted_ce_loss,
 )
 from model.network import DistanceUNet, UNetConfig
 
@@ -106,6 +106,7 @@ class DistanceModel(L.LightningModule):
         log_images: bool = True,
         context_dilations: list[int] = [],  # noqa: B006 (CLI literal); see model/network.py
         init_from: str | None = None,
+        seen_target_weight: float = 1.0,
     ):
         super().__init__()
         self.save_hyperparameters()
@@ -114,6 +115,8 @@ class DistanceModel(L.LightningModule):
         self.metric_partition = validate_partition(DEFAULT_PARTITION_M) if regression else self.partition
         if max_distance_m <= 0 or lr <= 0:
             raise ValueError(f"max_distance_m and lr must be > 0, got {max_distance_m}, {lr}")
+        if not (isinstance(seen_target_weight, (int, float)) and 0 <= seen_target_weight < math.inf):
+            raise ValueError(f"seen_target_weight must be a number >= 0, got {seen_target_weight!r}")
         if lr_schedule not in LR_SCHEDULES:
             raise ValueError(f"lr_schedule must be one of {LR_SCHEDULES}, got {lr_schedule!r}")
         if warmup_steps < 0 or not 0 <= min_lr_fraction <= 1:
@@ -151,13 +154,20 @@ class DistanceModel(L.LightningModule):
         dist = batch["distance"].float()
         mask = batch["mask"].bool()
         out = self(batch["map"])
-        if self.hparams.regression:
-            loss = regression_loss(out, dist, mask, self.hparams.max_distance_m)
+        # (sample, target) pairs whose target is on the input map weigh seen_target_weight
+        seen = target_seen(batch["map"], out.shape[1])
+        hp = self.hparams
+        weight = None if hp.seen_target_weight == 1 else torch.where(seen, float(hp.seen_target_weight), 1.0)
+        if hp.regression:
+            def loss_of(w):
+                return regression_loss(out, dist, mask, hp.max_distance_m, pair_weight=w)
             pred_bins = bins_from_distance(out.detach().float().clamp_min(0), self.metric_partition)
         else:
             bins = bins_from_distance(dist, self.partition)
-            loss = weighted_ce_loss(out, bins, mask, self.weights)
+            def loss_of(w):
+                return weighted_ce_loss(out, bins, mask, self.weights, pair_weight=w)
             pred_bins = out.detach().argmax(2)
+        loss = loss_of(weight)
         if not torch.isfinite(loss):
             raise FloatingPointError(
                 f"non-finite {stage} loss ({loss.item()}) at global step {self.global_step}, batch {batch_idx}: "
@@ -165,8 +175,12 @@ class DistanceModel(L.LightningModule):
             )
         self.log(f"{stage}_loss", loss, prog_bar=True, on_step=stage == "train", on_epoch=True, batch_size=len(dist), sync_dist=stage != "train")
         if stage != "train":
+            # the loss on what the navigator asks (targets not on the map), whatever the weight
+            self.log(f"{stage}_loss_unseen", loss_of((~seen).float()), on_epoch=True, batch_size=len(dist), sync_dist=True)
             true_bins = bins_from_distance(dist, self.metric_partition)
-            conf = confusion(pred_bins, true_bins, mask, len(self.metric_partition))
+            nbm = len(self.metric_partition)
+            conf = torch.stack([confusion(pred_bins, true_bins, mask, nbm),
+                                confusion(pred_bins, true_bins, mask.unsqueeze(1) & ~seen[:, :, None, None], nbm)])
             self._conf = conf if self._conf is None else self._conf + conf
             if self.hparams.regression:
                 err = (out.detach().float() - dist.clamp(max=self.hparams.max_distance_m)).abs()
@@ -195,17 +209,20 @@ class DistanceModel(L.LightningModule):
         conf = self._conf
         if self.trainer is not None and self.trainer.world_size > 1:
             conf = self.all_gather(conf).sum(0)
-        m = confusion_metrics(conf)
-        self.log(f"{stage}_mean_precision", m["mean_precision"].float(), sync_dist=False)
-        self.log(f"{stage}_mean_recall", m["mean_recall"].float(), sync_dist=False)
-        for i in range(len(m["precision"])):
-            self.log(f"{stage}_precision_bin{i}", m["precision"][i].float())
-            self.log(f"{stage}_recall_bin{i}", m["recall"][i].float())
+        m, unseen = confusion_metrics(conf[0]), confusion_metrics(conf[1])
+        # all pairs, and the pairs whose target is not on the map (what the navigator asks)
+        for prefix, mm in ((stage, m), (f"{stage}_unseen", unseen)):
+            self.log(f"{prefix}_mean_precision", mm["mean_precision"].float(), sync_dist=False)
+            self.log(f"{prefix}_mean_recall", mm["mean_recall"].float(), sync_dist=False)
+            for i in range(len(mm["precision"])):
+                self.log(f"{prefix}_precision_bin{i}", mm["precision"][i].float())
+                self.log(f"{prefix}_recall_bin{i}", mm["recall"][i].float())
         for i, t in enumerate(TARGET_CATEGORIES):
             self.log(f"{stage}_accuracy_{t.replace(' ', '_')}", m["target_accuracy"][i].float())
         if self.hparams.regression and self._abs_err[1] > 0:
             self.log(f"{stage}_mae_m", self._abs_err[0] / self._abs_err[1])
         self.last_metrics = {k: v.tolist() for k, v in m.items()}
+        self.last_metrics.update({f"unseen_{k}": v.tolist() for k, v in unseen.items()})
         self._log_panel(stage)
         self._conf, self._abs_err, self._panel = None, [0.0, 0.0], None
 

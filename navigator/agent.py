@@ -193,6 +193,8 @@ class Navigator:
         self._last_pose: Pose | None = None
         self.prediction: Prediction | None = None
         self.prediction_origin_rc = (0, 0)
+        self.prediction_step = -1  # the step of the latest prediction
+        self._prediction_due = False
         self.goal_rc: tuple[int, int] | None = None  # mid-term goal (global map cell)
         self.mode = "start"
         self.door_prob = 0.0
@@ -238,23 +240,32 @@ class Navigator:
         if self.door_classifier is not None:
             self.door_prob = float(self.door_classifier(rgb, depth, pose))
         if self.distance is not None and self._prediction_step():
-            self._predict()
+            self._prediction_due = True  # made where a goal is chosen (see _decide)
         t2 = time.perf_counter()
-        tm["distance prediction"] += t2 - t1
+        predicted_s = tm["distance prediction"]
         action = self._decide(pose)
-        tm["goal selection + planning"] += time.perf_counter() - t2
+        tm["goal selection + planning"] += time.perf_counter() - t2 - (tm["distance prediction"] - predicted_s)
         self.step += 1
         self._last_action, self._last_pose = action, pose
         return action
 
     # -- internals ------------------------------------------------------------------------
     def _prediction_step(self) -> bool:
-        """Whether this step re-predicts (and re-chooses the mid-term goal): every
-        `predict_every_steps` from the first step after the look-around."""
+        """Whether a prediction (and a re-choice of the mid-term goal) is due at this step:
+        every `predict_every_steps` from the first step after the look-around."""
         k = self.step - self.config.look_around_turns
         return k >= 0 and k % self.config.predict_every_steps == 0
 
     def _predict(self) -> None:
+        t0 = time.perf_counter()
+        try:
+            self._predict_now()
+        finally:
+            self.timing_s["distance prediction"] += time.perf_counter() - t0
+
+    def _predict_now(self) -> None:
+        self._prediction_due = False
+        self.prediction_step = self.step
         self.prediction = self.distance.predict(self.model_input(), self.mapper.local_grid)
         self.prediction_origin_rc = r0, c0 = self.mapper.local_origin_rc
         t = target_index(self.goal_category)
@@ -370,8 +381,14 @@ class Navigator:
         if strategy == "random":
             self.mode = "random"
             return self.random.act(xo)
+        # The network runs only where its output is used: a due prediction (see
+        # _prediction_step) is made here, not on steps that drive to a mapped target or turn
+        # in place; it stays due until a step gets here.
+        fresh = self._prediction_due
+        if fresh:
+            self._predict()
         for _ in range(2):  # the chosen goal, then at most one re-choice in this step
-            if self.goal_rc is None or self._prediction_step():
+            if self.goal_rc is None or fresh:
                 self._choose(obstacle, explored, rc, hd)
             if self.goal_rc is None:
                 self.mode = "random"

@@ -110,7 +110,9 @@ def run_episode(nav: Navigator, sim: Simulator, spec: EpisodeSpec, gt: np.ndarra
     while steps < suite.max_steps:
         action = nav.act(obs)
         steps += 1
-        if confusion is not None and nav.prediction is not None and (steps - 1) % confusion_every == 0:
+        # table I: every confusion_every steps, on a prediction made in this step (the
+        # network runs only on steps that choose a goal, not once the target is mapped)
+        if confusion is not None and nav.prediction is not None and nav.prediction_step == steps - 1 and (steps - 1) % confusion_every == 0:
             _accumulate(confusion, nav, oracle)
         if frames is not None:
             frames.append(_frame(nav, obs, spec, trail))

@@ -579,36 +579,51 @@ def test_records_spl_and_path(oracle_runs, house):
 
 
 def test_predict_interval(house, episodes):
-    """The distance source is called every third step from the end of a 4-turn look-around
-    on (steps 4, 7, 10, ...), never during the turns in place; the mid-term goal is
-    re-chosen on each of those steps that explores, and in between only when there is no
-    goal (the last one reached or failed)."""
+    """A prediction is due every third step from the end of a 4-turn look-around (steps 4,
+    7, 10, ...), never during the turns in place, and is made at the first step from then
+    on that chooses a goal (exploring): not while the agent drives to a mapped target. The
+    mid-term goal is re-chosen on each step with a new prediction, and in between only when
+    there is no goal (the last one reached or failed)."""
     suite, eps = episodes
-    suite = SuiteConfig(num_houses=1, episodes_per_house=3, max_steps=40)
-    for spec in eps[:2]:
+    suite = SuiteConfig(num_houses=1, episodes_per_house=3, max_steps=60)
+    target_on_cadence = 0
+    for spec in eps[:3]:
         src = Counting(OracleDistance(house.gt, house.td.grid))
         nav = Navigator(NavigatorConfig(strategy="oracle", predict_every_steps=3, look_around_turns=4), src)
-        chosen, modes = [], {}
+        chosen, modes, predicted = [], {}, []
         choose, act = nav._choose, nav.act
 
         def spy_choose(*args, nav=nav, choose=choose, chosen=chosen):
             chosen.append((nav.step, nav.goal_rc is None))
             return choose(*args)
 
-        def spy_act(obs, nav=nav, act=act, modes=modes):
-            step = nav.step
+        def spy_act(obs, nav=nav, act=act, modes=modes, src=src, predicted=predicted):
+            step, calls = nav.step, src.calls
             action = act(obs)
             modes[step] = nav.mode
+            if src.calls > calls:
+                assert src.calls == calls + 1 and nav.prediction_step == step
+                predicted.append(step)
             return action
 
         nav._choose, nav.act = spy_choose, spy_act
         rec = run_episode(nav, gt_sim(house), spec, house.gt, suite)
         assert rec["steps"] >= 6
-        assert src.calls == math.ceil((rec["steps"] - 4) / 3)
+        exploring = {t for t, m in modes.items() if m in ("goal", "random")}
+        assert min(modes) == 0 and all(modes[t] != "goal" for t in range(4) if t in modes)
+        assert set(predicted) <= exploring and all(t >= 4 for t in predicted)
+        # one prediction per cadence window [4 + 3k, 7 + 3k) that explores, at its first such step
+        windows = {}
+        for t in sorted(exploring):
+            if t >= 4:
+                windows.setdefault((t - 4) // 3, t)
+        assert predicted == sorted(windows.values())
         on_cadence = {t for t in modes if t >= 4 and (t - 4) % 3 == 0}
-        assert all(t in on_cadence or no_goal for t, no_goal in chosen)
-        exploring = {t for t in on_cadence if modes[t] in ("goal", "random")}
-        assert exploring and exploring <= {t for t, _ in chosen}
+        assert (on_cadence & exploring) <= set(predicted)
+        target_on_cadence += len({t for t in on_cadence if modes[t] == "target"})
+        assert all(t in predicted or no_goal for t, no_goal in chosen)
+        assert set(predicted) <= {t for t, _ in chosen}
+    assert target_on_cadence > 0  # some due steps drove to a mapped target: no network there
 
 
 class Scripted:

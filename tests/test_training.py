@@ -390,6 +390,7 @@ def test_continue_yaml_resumes_the_default_run_for_a_second_cosine_cycle(tiny_mo
     ("train-more", "default", ["continue.yaml"], "make train", "--ckpt_path"),
     ("train-extra", "long", ["continue.yaml", "extra.yaml"], "make train-more", "--ckpt_path"),
     ("train-context", "extra", ["continue.yaml", "extra.yaml", "context.yaml"], "make train-extra", "--model.init_from"),
+    ("train-unseen", "context", ["continue.yaml", "extra.yaml", "context.yaml", "unseen.yaml"], "make train-context", "--model.init_from"),
 ])
 def test_make_resumes_the_newest_last_ckpt_or_says_there_is_none(tmp_path, target, runs, configs, before, flag):
     """The Makefile recipes of train-more, train-extra (resumes) and train-context (a fresh
@@ -460,6 +461,33 @@ def test_context_yaml_fine_tunes_a_plain_run_with_context_blocks(tiny_model_stor
     last.unlink()
     net, cfg = load_export(export_checkpoint(ctx_last, tmp_path / "exp2", limit_val_batches=1, precision="32-true"))
     assert cfg.network.context_dilations == (2, 4, 8)
+
+
+def test_unseen_yaml_fine_tunes_a_context_run_on_the_unseen_pairs(tiny_model_store, tmp_path):
+    """`make train-unseen`, shrunk: a context run of 3 steps, then unseen.yaml initialised
+    from its checkpoint: the loss is the unseen pairs' (val_loss = val_loss_unseen), the
+    unseen metrics are logged, and a run with the default weight logs val_loss_unseen too,
+    different from its val_loss (the tiny store's maps show some targets)."""
+    first = main(args=fit_args(tiny_model_store, tmp_path / "ctx", "--trainer.max_steps=3", "--trainer.max_epochs=2",
+                               "--trainer.num_sanity_val_steps=0", "--model.context_dilations=[2, 4, 8]",
+                               f"--export_dir={tmp_path / 'ctx_export'}"))
+    plain = first.trainer.callback_metrics
+    assert "val_loss_unseen" in plain and float(plain["val_loss_unseen"]) != pytest.approx(float(plain["val_loss"]))
+    (last,) = (tmp_path / "ctx").rglob("*.ckpt")
+    cfg = yaml.safe_load((REPO / "model/configs/unseen.yaml").read_text())
+    assert cfg["model"]["seen_target_weight"] == 0.0 and cfg["export_dir"] == "data/exports/unseen"
+    cfg["trainer"].update(max_steps=2, max_epochs=1)
+    path = tmp_path / "unseen.yaml"
+    path.write_text(yaml.safe_dump(_paths_into(cfg, tmp_path / "unseen", tmp_path / "export")))
+    cli = main(args=fit_args(tiny_model_store, tmp_path, "--trainer.num_sanity_val_steps=0", "--model.context_dilations=[2, 4, 8]",
+                             f"--model.init_from={last}", config=path))
+    m = cli.trainer.callback_metrics
+    assert cli.trainer.global_step == 2 and cli.model.hparams.seen_target_weight == 0.0 and not cli.model.new_weights
+    assert float(m["val_loss"]) == pytest.approx(float(m["val_loss_unseen"]), rel=1e-5)
+    assert {"val_unseen_mean_precision", "val_unseen_recall_bin0", "val_unseen_precision_bin4"} <= set(m)
+    assert len(cli.model.last_metrics["unseen_precision"]) == 5
+    _, ecfg = load_export(tmp_path / "export")
+    assert ecfg.network.context_dilations == (2, 4, 8)
 
 
 def test_a_linked_last_checkpoint_is_not_written_through(tiny_model_store, tmp_path):
