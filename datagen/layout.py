@@ -43,6 +43,10 @@ class PlanConfig:
     passage_probability: float = 0.6  # open-plan neighbours joined by a passage, not a door
     extra_opening_probability: float = 0.25  # per remaining adjacency: loops in the plan
     max_aspect: float = 2.8  # no room longer than this many times its width (corridor aside)
+    # Share of plans whose rooms are laid out by zone (see zoned_order): the public rooms
+    # together (living - dining - kitchen), the private ones together with each bathroom
+    # after a bedroom. 0: every plan in random room order (the default world so far).
+    zoning: float = 0.0
 
     def __post_init__(self) -> None:
         if not 2 <= self.min_rooms <= self.max_rooms:
@@ -55,7 +59,7 @@ class PlanConfig:
                 raise ValueError(f"{name} must be an increasing positive range, got {(lo, hi)}")
         if self.door_height_m[1] >= self.wall_height_m[0]:
             raise ValueError("door_height_m must stay below wall_height_m")
-        for name in ("corridor_probability", "passage_probability", "extra_opening_probability"):
+        for name in ("corridor_probability", "passage_probability", "extra_opening_probability", "zoning"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ValueError(f"{name} must be a probability, got {getattr(self, name)}")
 
@@ -113,6 +117,28 @@ def room_programme(n_rooms: int, corridor: bool, rng: np.random.Generator) -> li
         if extras[k] == "dining_room":  # one dining room is enough
             weights[[1, 6]] = 0.0
     return types
+
+
+PUBLIC_ROOMS = ("living_room", "dining_room", "kitchen")
+
+
+def zoned_order(types: list[str], rng: np.random.Generator) -> list[str]:
+    """Room types in zone order: the public rooms in a row (living, dining, kitchen, or
+    reversed; the kitchen next to the dining room, or to the living room without one),
+    then the private rooms (or the private first), bedrooms with a bathroom after each of
+    the first ones and the office at a random place among them. Consecutive rooms end up
+    side by side in the partition (a corridor's side, a guillotine half)."""
+    public = [t for t in PUBLIC_ROOMS for _ in range(types.count(t))]
+    if rng.random() < 0.5:
+        public.reverse()
+    beds, baths = types.count("bedroom"), types.count("bathroom")
+    private: list[str] = []
+    for i in range(max(beds, baths)):
+        private += ["bedroom"] * (i < beds) + ["bathroom"] * (i < baths)
+    for t in types:
+        if t not in PUBLIC_ROOMS and t not in ("bedroom", "bathroom", "corridor"):
+            private.insert(int(rng.integers(0, len(private) + 1)), t)
+    return public + private if rng.random() < 0.5 else private + public
 
 
 def _areas(types: list[str], rng: np.random.Generator) -> list[float]:
@@ -177,8 +203,11 @@ def _rooms_ok(rooms: list[PlanRoom], cfg: PlanConfig) -> bool:
 def _partition(types: list[str], rng: np.random.Generator, cfg: PlanConfig) -> tuple[float, float, list[PlanRoom]]:
     corridor = "corridor" in types
     rest = [t for t in types if t != "corridor"]
-    order = list(rng.permutation(len(rest)))
-    rest = [rest[i] for i in order]
+    if cfg.zoning > 0 and rng.random() < cfg.zoning:
+        rest = zoned_order(rest, rng)
+    else:
+        order = list(rng.permutation(len(rest)))
+        rest = [rest[i] for i in order]
     areas = _areas(rest, rng)
     total = sum(areas)
     aspect = float(rng.uniform(1.0, 1.7))

@@ -3,7 +3,9 @@
     python -m datagen.stats --houses 200 [--split train] [--json data/stats/world.json]
 
 The numbers say how strong each tendency of DESIGN.md section 4 is in the generated
-houses (a tendency, not a rule); tests/test_houses.py keeps them inside bounds.
+houses (a tendency, not a rule); tests/test_houses.py keeps them inside bounds. A second
+table, `adjacency_lift`, says which room types the plans join by openings more (or less)
+often than chance.
 """
 
 from __future__ import annotations
@@ -116,6 +118,34 @@ def cooccurrence_stats(scenes: list[Scene]) -> dict[str, float]:
     return out
 
 
+def adjacency_lift(scenes: list[Scene]) -> dict[str, dict]:
+    """How much more often than chance an opening joins rooms of two types.
+
+    Per unordered pair of room types (a, b): the openings (doors and passages) joining
+    them, against what independent ends would give: N * p_a * p_b (times 2 for a != b),
+    N the openings between typed rooms, p_t the share of opening ends in rooms of type t.
+    A lift of 1 is no tendency; real houses put bathrooms by bedrooms, kitchens by dining
+    rooms, bedrooms together (lifts well above 1), which is what tells an agent in one room
+    where an unseen room lies."""
+    pairs: Counter = Counter()
+    for sc in scenes:
+        rt = {r.room_id: r.room_type for r in sc.rooms}
+        for d in sc.doors:
+            a, b = d.room_ids
+            if a in rt and b in rt:
+                pairs[tuple(sorted((rt[a], rt[b])))] += 1
+    ends: Counter = Counter()
+    for (a, b), k in pairs.items():
+        ends[a] += k
+        ends[b] += k
+    n, e = sum(pairs.values()), sum(ends.values())
+    out = {}
+    for (a, b), k in sorted(pairs.items()):
+        expected = n * (ends[a] / e) * (ends[b] / e) * (1 if a == b else 2)
+        out[f"{a}-{b}"] = {"openings": k, "lift": k / expected}
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     from datagen.houses import SPLIT_SEEDS, generate_house, house_seed
 
@@ -130,9 +160,13 @@ def main(argv: list[str] | None = None) -> None:
     stats = cooccurrence_stats(scenes)
     for key, value in stats.items():
         print(f"{key:42s} {value:8.3f}" if isinstance(value, float) else f"{key:42s} {value:8d}")
+    lift = adjacency_lift(scenes)
+    print("\nroom types joined by an opening: count, lift over independent placement")
+    for key, v in sorted(lift.items(), key=lambda kv: -kv[1]["lift"]):
+        print(f"{key:42s} {v['openings']:5d} {v['lift']:6.2f}")
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(stats, indent=2))
+        args.json.write_text(json.dumps({**stats, "adjacency_lift": lift}, indent=2))
 
 
 if __name__ == "__main__":

@@ -143,3 +143,73 @@ def test_cooccurrence_tendencies_within_bounds():
         share = s[f"houses_with_{t.replace(' ', '_')}"]
         assert 0.3 <= share <= 1.0, (t, share)
     assert semantic_index("chair") == 0
+
+
+def test_adjacency_lift_against_a_hand_count():
+    """Two toy houses: openings kitchen-dining x2, kitchen-bedroom, bedroom-bedroom (one
+    more opening has an unknown room, as in scans, and does not count). Ends: kitchen 3,
+    dining 2, bedroom 3 of 8; N = 4. Lift kitchen-dining = 2 / (4 * 3/8 * 2/8 * 2) = 2.667,
+    kitchen-bedroom = 1 / (4 * 3/8 * 3/8 * 2) = 0.889, bedroom-bedroom = 1 / (4 * 3/8 * 3/8) = 1.778."""
+    from types import SimpleNamespace as NS
+
+    from datagen.stats import adjacency_lift
+
+    def toy(types, joins):
+        rooms = [NS(room_id=i, room_type=t) for i, t in enumerate(types)]
+        return NS(rooms=rooms, doors=[NS(room_ids=j) for j in joins])
+
+    scenes = [toy(["kitchen", "dining_room", "bedroom"], [(0, 1), (2, 0), (1, -1)]),
+              toy(["dining_room", "kitchen", "bedroom", "bedroom"], [(1, 0), (2, 3)])]
+    lift = adjacency_lift(scenes)
+    assert set(lift) == {"dining_room-kitchen", "bedroom-kitchen", "bedroom-bedroom"}
+    assert lift["dining_room-kitchen"]["openings"] == 2
+    assert lift["dining_room-kitchen"]["lift"] == pytest.approx(2 / (4 * 3 / 8 * 2 / 8 * 2))
+    assert lift["bedroom-kitchen"]["lift"] == pytest.approx(1 / (4 * 3 / 8 * 3 / 8 * 2))
+    assert lift["bedroom-bedroom"]["lift"] == pytest.approx(1 / (4 * 3 / 8 * 3 / 8))
+    # the expected counts of all type pairs (observed or not) sum to N
+    e = {"kitchen": 3 / 8, "dining_room": 2 / 8, "bedroom": 3 / 8}
+    names = sorted(e)
+    assert sum(4 * e[a] * e[b] * (1 if a == b else 2) for i, a in enumerate(names) for b in names[i:]) == pytest.approx(4.0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_zoned_order_keeps_the_rooms_and_groups_them_by_zone(seed):
+    from datagen.layout import PUBLIC_ROOMS, room_programme, zoned_order
+
+    rng = np.random.default_rng(seed)
+    types = room_programme(int(rng.integers(4, 11)), False, rng)
+    order = zoned_order(types, rng)
+    assert sorted(order) == sorted(types)
+    public = [i for i, t in enumerate(order) if t in PUBLIC_ROOMS]
+    assert public == list(range(public[0], public[0] + len(public)))  # one run, at an end
+    assert public[0] == 0 or public[-1] == len(order) - 1
+    run = [order[i] for i in public]
+    assert run in ([t for t in PUBLIC_ROOMS if t in types], [t for t in reversed(PUBLIC_ROOMS) if t in types])
+    for i, t in enumerate(order):  # a bathroom follows a bedroom while there are bedrooms for it
+        if t == "bathroom" and order[:i].count("bathroom") < types.count("bedroom"):
+            assert "bedroom" in order[max(0, i - 2):i]
+
+
+def test_zoned_plans_join_the_public_rooms_and_keep_bedrooms_from_the_kitchen():
+    """The zoning option (the default world has none: rooms in random order) measured on
+    60 houses: kitchens, dining and living rooms joined far more often than chance,
+    bedrooms and kitchens less; without it the lifts stay near 1 (make stats, README)."""
+    from datagen.houses import HouseConfig
+    from datagen.layout import PlanConfig
+    from datagen.stats import adjacency_lift
+
+    zoned = adjacency_lift([generate_house(house_seed("train", i), HouseConfig(plan=PlanConfig(zoning=1.0)))
+                            for i in range(N_STATS_HOUSES)])
+    plain = adjacency_lift([generate_house(house_seed("train", i)) for i in range(N_STATS_HOUSES)])
+    assert zoned["kitchen-living_room"]["lift"] > 2.0 and zoned["dining_room-living_room"]["lift"] > 1.5
+    assert zoned["bedroom-kitchen"]["lift"] < 0.7
+    assert plain["kitchen-living_room"]["lift"] < zoned["kitchen-living_room"]["lift"] - 0.5
+    assert plain["bedroom-kitchen"]["lift"] > zoned["bedroom-kitchen"]["lift"] + 0.15
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.5])
+def test_zoning_must_be_a_probability(bad):
+    from datagen.layout import PlanConfig
+
+    with pytest.raises(ValueError, match="zoning"):
+        PlanConfig(zoning=bad)
