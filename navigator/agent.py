@@ -42,7 +42,7 @@ import numpy as np
 from datagen.camera import Pose
 from datagen.categories import NUM_SEMANTIC, TARGET_CATEGORIES, target_index
 from navigator.actions import MOVE_FORWARD, STOP, TURN_LEFT
-from navigator.distance import BIN_VALUES, DistanceSource, ModelDistance, Prediction
+from navigator.distance import BIN_VALUES, DistanceSource, ModelDistance, Prediction, smooth_value
 from navigator.doors import DoorClassifier
 from navigator.exploration import ExplorationObs, FrontierExp, FrontierExpConfig, RandomExp, RandomExpConfig, stamp_disk
 from navigator.frontier import near_frontier_mask
@@ -61,6 +61,11 @@ class NavigatorConfig:
     strategy: str = "cf"
     predict_every_steps: int = 1
     bin_value: str = "expected"  # "expected" or "midpoint" (see navigator/distance.py)
+    # The goal's predicted distance smoothed with a Gaussian of this sigma before the
+    # argmin (navigator.distance.smooth_value), so that a region of low values wins over
+    # one cell's; 0: none (the default, as the strategies of DESIGN.md read it). Not for
+    # the Oracle, whose distance is the ground truth.
+    value_smoothing_m: float = 0.0
     frontier_radius_m: float = 1.0  # B_exp
     door_sector_deg: float = 120.0
     door_threshold: float = 0.5
@@ -106,6 +111,8 @@ class NavigatorConfig:
             raise ValueError(f"bin_value must be one of {BIN_VALUES}, got {self.bin_value!r}")
         if self.predict_every_steps < 1 or self.min_target_cells < 1 or self.target_min_votes < 1:
             raise ValueError("predict_every_steps, min_target_cells and target_min_votes must be >= 1")
+        if not 0 <= self.value_smoothing_m < math.inf:
+            raise ValueError(f"value_smoothing_m must be >= 0 and finite, got {self.value_smoothing_m}")
         if self.look_around_turns < 0:
             raise ValueError(f"look_around_turns must be >= 0, got {self.look_around_turns}")
         if not 0 <= self.target_min_vote_fraction <= 1:
@@ -272,7 +279,10 @@ class Navigator:
         n = self.mapper.config.local_size_cells
         self._value.fill(np.inf)
         self._far.fill(True)
-        self._value[r0 : r0 + n, c0 : c0 + n] = self.prediction.target_value_m(t)
+        value = self.prediction.target_value_m(t)
+        if self.config.value_smoothing_m > 0 and self.config.strategy != "oracle":  # the Oracle stays the true distance
+            value = smooth_value(value, self.config.value_smoothing_m / self.config.planner.cell_size_m)
+        self._value[r0 : r0 + n, c0 : c0 + n] = value
         self._far[r0 : r0 + n, c0 : c0 + n] = self.prediction.target_far(t)
 
     def _vote(self, labels: np.ndarray) -> None:

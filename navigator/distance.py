@@ -90,6 +90,22 @@ class Prediction:
         return self.far[t] if self._far is not None else self._bins_of(t) == self._last
 
 
+def smooth_value(value_m: np.ndarray, sigma_cells: float) -> np.ndarray:
+    """A Gaussian-weighted mean of the finite values around each cell (float32): inf cells
+    (the oracle's unreachable ones) neither spread nor count, and stay inf where no finite
+    value is within reach of the kernel."""
+    import cv2
+
+    finite = np.isfinite(value_m)
+    w = finite.astype(np.float32)
+    v = np.where(finite, value_m, 0.0).astype(np.float32)
+    num = cv2.GaussianBlur(v, (0, 0), sigma_cells, borderType=cv2.BORDER_CONSTANT)
+    den = cv2.GaussianBlur(w, (0, 0), sigma_cells, borderType=cv2.BORDER_CONSTANT)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = num / den
+    return np.where(den > 1e-6, out, np.inf).astype(np.float32)
+
+
 class DistanceSource(Protocol):
     partition_m: tuple[float, ...]
 

@@ -165,7 +165,8 @@ def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: di
         f"at most {cfg.suite.max_steps} steps; goals have an instance reaching >= {cfg.suite.min_band_overlap_m} m "
         "into the semantic band (navigator/episodes.py), l is measured to the nearest such instance",
         f"- export: `{cfg.export}`" + (f" (trained: {exports[cfg.export]['provenance'].get('command', '?')})" if cfg.export in exports else ""),
-        f"- distance from bins: {cfg.navigator.bin_value}; prediction every {cfg.navigator.predict_every_steps} step(s)",
+        f"- distance from bins: {cfg.navigator.bin_value}; prediction every {cfg.navigator.predict_every_steps} step(s)"
+        + (f"; smoothed with a {cfg.navigator.value_smoothing_m} m Gaussian" if cfg.navigator.value_smoothing_m else ""),
         "- Ours-DEF's door classifier is an oracle (the world's door masks), not a learned model",
         f"- {n_runs} episode runs in {wall_s / 60:.1f} min on {cfg.workers} worker process(es): "
         f"{3600 * n_runs / wall_s:.0f} episodes per hour",
@@ -228,6 +229,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--semantics", nargs="+", default=list(SEMANTICS), choices=list(SEMANTICS))
     ap.add_argument("--ablation", nargs="*", default=[], help="export folders: Ours-CF (detector) with each, table III")
     ap.add_argument("--bin-value", default="expected", choices=["expected", "midpoint"])
+    ap.add_argument("--value-smoothing-m", type=float, default=0.0,
+                    help="Gaussian sigma (m) applied to the predicted distance before the strategies' argmin; 0: none")
     ap.add_argument("--predict-every", type=int, default=1)
     ap.add_argument("--figures", type=int, default=2, help="episodes (first of the first houses) with an MP4 and a PNG strip")
     ap.add_argument("--figure-episodes", type=int, nargs="*", default=[], help="these episode ids instead (episodes.json)")
@@ -235,7 +238,10 @@ def main(argv: list[str] | None = None) -> None:
     a = ap.parse_args(argv)
     suite = SuiteConfig(split=a.split, first_house=a.first_house, num_houses=a.houses, episodes_per_house=a.episodes_per_house,
                         max_steps=a.max_steps, seed=a.seed)
-    nav = replace(NavigatorConfig(), bin_value=a.bin_value, predict_every_steps=a.predict_every)
+    try:
+        nav = replace(NavigatorConfig(), bin_value=a.bin_value, predict_every_steps=a.predict_every, value_smoothing_m=a.value_smoothing_m)
+    except ValueError as e:
+        ap.error(str(e))
     for f in [a.export, *a.ablation]:
         if not (Path(f) / "config.json").is_file() and (any(m.startswith("Ours") for m in a.methods) or f != a.export):
             ap.error(f"export {f}: no config.json there (train one with `make train`, or pass --export)")

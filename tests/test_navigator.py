@@ -776,3 +776,28 @@ def test_look_around_turns_in_place_first_unless_the_goal_is_seen(house, episode
             assert nav.target_mask().any() and modes[k] in ("target", "stop")
     with pytest.raises(ValueError, match="look_around_turns"):
         NavigatorConfig(look_around_turns=-1)
+
+
+def test_value_smoothing_reaches_the_goal_choice(house, episodes):
+    """With value_smoothing_m the navigator's distance map under the window is the
+    prediction smoothed by navigator.distance.smooth_value (sigma in cells), and without it
+    the prediction itself; the Oracle keeps the true distance either way."""
+    from navigator.distance import smooth_value
+
+    suite, eps = episodes
+    short = SuiteConfig(num_houses=1, episodes_per_house=3, max_steps=16)
+    spec = eps[0]
+    for strategy, smoothing in (("cf", 0.0), ("cf", 0.5), ("oracle", 0.5)):
+        nav = Navigator(NavigatorConfig(strategy=strategy, look_around_turns=2, value_smoothing_m=smoothing),
+                        OracleDistance(house.gt, house.td.grid))
+        run_episode(nav, gt_sim(house), spec, house.gt, short)
+        assert nav.prediction is not None
+        r0, c0 = nav.prediction_origin_rc
+        n = nav.config.mapper.local_size_cells
+        raw = nav.prediction.target_value_m(target_index(spec.goal))
+        smoothed = smoothing and strategy != "oracle"
+        want = smooth_value(raw, smoothing / nav.config.planner.cell_size_m) if smoothed else raw
+        got = nav._value[r0 : r0 + n, c0 : c0 + n]
+        assert np.array_equal(np.isinf(got), np.isinf(want)) and np.allclose(got[np.isfinite(got)], want[np.isfinite(want)])
+        if smoothed:
+            assert not np.allclose(np.where(np.isfinite(raw), raw, 0), np.where(np.isfinite(got), got, 0))
