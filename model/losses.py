@@ -50,7 +50,7 @@ def masked_mean(values: torch.Tensor, mask: torch.Tensor, pair_weight: torch.Ten
 
 
 def weighted_ce(logits: torch.Tensor, bins: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
-    """Per-cell class-weighted cross-entropy (B, T, H W) of logits (B, T, n_b, H, W) against
+    """Per-cell class-weighted cross-entropy (B, T, H, W) of logits (B, T, n_b, H, W) against
     bins (B, T, H, W) int64."""
     b, t, nb, h, w = logits.shape
     ce = F.cross_entropy(logits.reshape(b * t, nb, h, w).float(), bins.reshape(b * t, h, w), reduction="none")

@@ -19,7 +19,7 @@ from datagen.bins import DEFAULT_PARTITION_M, validate_partition
 from datagen.categories import TARGET_CATEGORIES
 from model.export import ExportConfig, load_export, save_export
 from model.losses import (
-    bin_weights, bins_from_distance, confusion, confusion_metrics, regression_loss, target_seen, weighted_ce_loss,
+    bin_weights, bins_from_distance, confusion, confusion_metrics, huber_error, masked_mean, target_seen, weighted_ce,
 )
 from model.network import DistanceUNet, UNetConfig
 
@@ -159,15 +159,12 @@ class DistanceModel(L.LightningModule):
         hp = self.hparams
         weight = None if hp.seen_target_weight == 1 else torch.where(seen, float(hp.seen_target_weight), 1.0)
         if hp.regression:
-            def loss_of(w):
-                return regression_loss(out, dist, mask, hp.max_distance_m, pair_weight=w)
+            err = huber_error(out, dist, hp.max_distance_m)
             pred_bins = bins_from_distance(out.detach().float().clamp_min(0), self.metric_partition)
         else:
-            bins = bins_from_distance(dist, self.partition)
-            def loss_of(w):
-                return weighted_ce_loss(out, bins, mask, self.weights, pair_weight=w)
+            err = weighted_ce(out, bins_from_distance(dist, self.partition), self.weights)
             pred_bins = out.detach().argmax(2)
-        loss = loss_of(weight)
+        loss = masked_mean(err, mask, weight)  # the per-cell error once, for both losses
         if not torch.isfinite(loss):
             raise FloatingPointError(
                 f"non-finite {stage} loss ({loss.item()}) at global step {self.global_step}, batch {batch_idx}: "
@@ -176,7 +173,7 @@ class DistanceModel(L.LightningModule):
         self.log(f"{stage}_loss", loss, prog_bar=True, on_step=stage == "train", on_epoch=True, batch_size=len(dist), sync_dist=stage != "train")
         if stage != "train":
             # the loss on what the navigator asks (targets not on the map), whatever the weight
-            self.log(f"{stage}_loss_unseen", loss_of((~seen).float()), on_epoch=True, batch_size=len(dist), sync_dist=True)
+            self.log(f"{stage}_loss_unseen", masked_mean(err.detach(), mask, (~seen).float()), on_epoch=True, batch_size=len(dist), sync_dist=True)
             true_bins = bins_from_distance(dist, self.metric_partition)
             nbm = len(self.metric_partition)
             conf = torch.stack([confusion(pred_bins, true_bins, mask, nbm),

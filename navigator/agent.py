@@ -265,12 +265,6 @@ class Navigator:
 
     def _predict(self) -> None:
         t0 = time.perf_counter()
-        try:
-            self._predict_now()
-        finally:
-            self.timing_s["distance prediction"] += time.perf_counter() - t0
-
-    def _predict_now(self) -> None:
         self._prediction_due = False
         self.prediction_step = self.step
         self.prediction = self.distance.predict(self.model_input(), self.mapper.local_grid)
@@ -284,6 +278,7 @@ class Navigator:
             value = smooth_value(value, self.config.value_smoothing_m / self.config.planner.cell_size_m)
         self._value[r0 : r0 + n, c0 : c0 + n] = value
         self._far[r0 : r0 + n, c0 : c0 + n] = self.prediction.target_far(t)
+        self.timing_s["distance prediction"] += time.perf_counter() - t0
 
     def _vote(self, labels: np.ndarray) -> None:
         """Count, per cell, the frames whose band points fell on it, and per category the

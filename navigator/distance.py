@@ -23,6 +23,7 @@ import math
 from pathlib import Path
 from typing import Protocol
 
+import cv2
 import numpy as np
 import torch
 
@@ -94,8 +95,6 @@ def smooth_value(value_m: np.ndarray, sigma_cells: float) -> np.ndarray:
     """A Gaussian-weighted mean of the finite values around each cell (float32): inf cells
     (the oracle's unreachable ones) neither spread nor count, and stay inf where no finite
     value is within reach of the kernel."""
-    import cv2
-
     finite = np.isfinite(value_m)
     w = finite.astype(np.float32)
     v = np.where(finite, value_m, 0.0).astype(np.float32)

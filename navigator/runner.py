@@ -112,7 +112,7 @@ def run_episode(nav: Navigator, sim: Simulator, spec: EpisodeSpec, gt: np.ndarra
         steps += 1
         # table I: every confusion_every steps, on a prediction made in this step (the
         # network runs only on steps that choose a goal, not once the target is mapped)
-        if confusion is not None and nav.prediction is not None and nav.prediction_step == steps - 1 and (steps - 1) % confusion_every == 0:
+        if confusion is not None and nav.prediction_step == steps - 1 and (steps - 1) % confusion_every == 0:
             _accumulate(confusion, nav, oracle)
         if frames is not None:
             frames.append(_frame(nav, obs, spec, trail))

@@ -165,7 +165,7 @@ def test_resume_continues_the_global_step_and_restores_the_optimizer(tiny_model_
 
 
 def test_nan_loss_raises_naming_the_step_and_batch(tiny_model_store, tmp_path, monkeypatch):
-    real = module_mod.weighted_ce_loss
+    real = module_mod.weighted_ce  # the per-cell loss the module reduces
     calls = []
 
     def poisoned(*args, **kw):
@@ -176,7 +176,7 @@ def test_nan_loss_raises_naming_the_step_and_batch(tiny_model_store, tmp_path, m
                 return loss * float("nan")
         return loss
 
-    monkeypatch.setattr(module_mod, "weighted_ce_loss", poisoned)
+    monkeypatch.setattr(module_mod, "weighted_ce", poisoned)
     with pytest.raises(FloatingPointError, match=r"non-finite train loss \(nan\) at global step 1, batch 1"):
         main(args=fit_args(tiny_model_store, tmp_path, "--trainer.max_epochs=1", f"--export_dir={tmp_path / 'export'}"))
     assert not (tmp_path / "export").exists()
