@@ -16,7 +16,7 @@ import lightning as L
 import torch
 
 from datagen.bins import DEFAULT_PARTITION_M, validate_partition
-from datagen.categories import TARGET_CATEGORIES
+from datagen.categories import MAP_CHANNELS, TARGET_CATEGORIES
 from model.export import ExportConfig, load_export, save_export
 from model.losses import (
     bin_weights, bins_from_distance, confusion, confusion_metrics, huber_error, masked_mean, target_seen, weighted_ce,
@@ -49,6 +49,11 @@ def _read_source(path: Path) -> tuple[dict[str, torch.Tensor], tuple[float, ...]
             net, cfg = load_export(path)
         except (FileNotFoundError, ValueError) as e:
             raise type(e)(f"init_from {path}: {e}") from e
+        # same shapes in another order would load and mean other channels or targets
+        for name, theirs, ours in (("map_channels", cfg.map_channels, MAP_CHANNELS),
+                                   ("target_categories", cfg.target_categories, TARGET_CATEGORIES)):
+            if tuple(theirs) != tuple(ours):
+                raise ValueError(f"init_from {path}: config.json {name} {list(theirs)} differ from this distnav's {list(ours)}")
         return net.state_dict(), cfg.partition_m
     if not path.is_file():
         raise FileNotFoundError(f"init_from {path}: no such export folder or checkpoint")

@@ -63,9 +63,11 @@ class NavigatorConfig:
     bin_value: str = "expected"  # "expected" or "midpoint" (see navigator/distance.py)
     # The goal's predicted distance smoothed with a Gaussian of this sigma before the
     # argmin (navigator.distance.smooth_value), so that a region of low values wins over
-    # one cell's; 0: none (the default, as the strategies of DESIGN.md read it). Not for
-    # the Oracle, whose distance is the ground truth.
-    value_smoothing_m: float = 0.0
+    # one cell's; 0: none (the strategies of DESIGN.md read literally). 0.5 m was chosen
+    # on 90 validation episodes (Ours-CF SPL 0.629 against 0.586 unsmoothed) before any
+    # test run, and confirmed on 240 test episodes (README). Not for the Oracle, whose
+    # distance is the ground truth.
+    value_smoothing_m: float = 0.5
     frontier_radius_m: float = 1.0  # B_exp
     door_sector_deg: float = 120.0
     door_threshold: float = 0.5

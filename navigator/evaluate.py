@@ -229,8 +229,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--semantics", nargs="+", default=list(SEMANTICS), choices=list(SEMANTICS))
     ap.add_argument("--ablation", nargs="*", default=[], help="export folders: Ours-CF (detector) with each, table III")
     ap.add_argument("--bin-value", default="expected", choices=["expected", "midpoint"])
-    ap.add_argument("--value-smoothing-m", type=float, default=0.0,
-                    help="Gaussian sigma (m) applied to the predicted distance before the strategies' argmin; 0: none")
+    ap.add_argument("--value-smoothing-m", type=float, default=NavigatorConfig.value_smoothing_m,
+                    help="Gaussian sigma (m) applied to the predicted distance before the strategies' argmin; 0: none"
+                         f" (default {NavigatorConfig.value_smoothing_m})")
     ap.add_argument("--predict-every", type=int, default=1)
     ap.add_argument("--figures", type=int, default=2, help="episodes (first of the first houses) with an MP4 and a PNG strip")
     ap.add_argument("--figure-episodes", type=int, nargs="*", default=[], help="these episode ids instead (episodes.json)")

@@ -18,6 +18,7 @@ from torch.utils.data import DataLoader
 
 import model.dataset as dataset_mod
 from datagen.bins import DEFAULT_PARTITION_M, PAPER_PARTITIONS_M, class_weights, distance_to_bins
+from datagen.categories import MAP_CHANNELS, TARGET_CATEGORIES
 from datagen.store import HouseGTCache, StoreLayout, create_store, open_store, unpack_maps
 from model.datamodule import DistanceDataModule
 from model.dataset import ShardSamples, list_shards, split_by_house
@@ -200,6 +201,24 @@ def test_a_model_refuses_an_init_from_source_of_another_partition(tmp_path):
     assert ok.new_weights and all(k.startswith("context.0.") for k in ok.new_weights)
     with pytest.raises(ValueError, match=r"default_bins: trained for the partition \(1\.0, 2\.0, 4\.0, 8\.0, inf\)"):
         DistanceModel(width=4, partition_m=[0.5, 1.0, 2.0, 4.0, math.inf], init_from=str(source))
+
+
+def test_init_weights_refuses_an_export_of_another_channel_or_target_order(tmp_path):
+    """Same shapes, other meaning: an export whose map channels or targets are in another
+    order would load without a shape error; init_from names the field instead."""
+    net = random_net(UNetConfig(width=4))
+    swapped = (MAP_CHANNELS[1], MAP_CHANNELS[0], *MAP_CHANNELS[2:])
+    src = save_export(net, tmp_path / "swapped", ExportConfig(network=net.config, partition_m=DEFAULT_PARTITION_M,
+                                                               map_channels=swapped))
+    with pytest.raises(ValueError, match=r"swapped: config\.json map_channels"):
+        init_weights(DistanceUNet(UNetConfig(width=4)), src)
+    targets = tuple(reversed(TARGET_CATEGORIES))
+    src = save_export(net, tmp_path / "targets", ExportConfig(network=net.config, partition_m=DEFAULT_PARTITION_M,
+                                                               target_categories=targets))
+    with pytest.raises(ValueError, match=r"targets: config\.json target_categories"):
+        init_weights(DistanceUNet(UNetConfig(width=4)), src)
+    same = export_of(net, tmp_path / "same")  # the default order loads
+    init_weights(DistanceUNet(UNetConfig(width=4)), same)
 
 
 def test_an_export_with_context_blocks_round_trips_and_an_older_config_is_the_plain_unet(tmp_path):
