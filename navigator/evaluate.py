@@ -144,16 +144,29 @@ def _ray_house(cfg: EvalConfig, seed: int, eps: list[EpisodeSpec], fig: tuple[in
     return run_house(cfg, seed, eps, fig)
 
 
+def comparisons(methods: tuple[str, ...], semantics: tuple[str, ...]) -> list[tuple[str, list[str]]]:
+    """The report's paired differences, (row, rows it is compared with), per semantics:
+    Ours-CF against FrontierExp and RandomExp (point 3 of the method's claim), Ours-PP,
+    Ours-DEF and the Oracle (the headroom of a perfect prediction) against RandomExp, and
+    Ours-CF against the Oracle; each where the suite ran both sides."""
+    out = []
+    for sem in semantics:
+        has = lambda *ms: all(m in methods for m in ms)  # noqa: E731
+        if has("Ours-CF") and (against := [row_label(m, sem) for m in ("FrontierExp", "RandomExp") if has(m)]):
+            out.append((row_label("Ours-CF", sem), against))
+        out += [(row_label(m, sem), [row_label("RandomExp", sem)]) for m in ("Ours-PP", "Ours-DEF", "Oracle") if has(m, "RandomExp")]
+        if has("Ours-CF", "Oracle"):
+            out.append((row_label("Ours-CF", sem), [row_label("Oracle", sem)]))
+    return out
+
+
 def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: dict, wall_s: float,
            figure_ids: tuple[int, ...] = ()) -> dict:
     labels = [j[0] for j in jobs(cfg)]
     summary = summarize(runs.records, labels)
     diffs = []
-    for sem in cfg.semantics:
-        ours = row_label("Ours-CF", sem)
-        against = [row_label(m, sem) for m in ("FrontierExp", "RandomExp") if m in cfg.methods]
-        if "Ours-CF" in cfg.methods and against:
-            diffs += paired_differences(runs.records, ours, against)
+    for ours, against in comparisons(cfg.methods, cfg.semantics):
+        diffs += paired_differences(runs.records, ours, against)
     sections: dict[str, str] = {}
     cmd = "python -m navigator.evaluate " + " ".join(sys.argv[1:]) if sys.argv and "evaluate" in sys.argv[0] else "navigator.evaluate.evaluate()"
     n_runs = len(runs.records)

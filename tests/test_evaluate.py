@@ -27,7 +27,7 @@ from navigator.episodes import (
     save_episodes,
 )
 from navigator.evaluate import evaluate, main
-from navigator.runner import EvalConfig
+from navigator.runner import METHODS, EvalConfig
 
 PARTITION = (1.0, 2.0, 4.0, 8.0, math.inf)
 
@@ -191,6 +191,19 @@ def test_a_navigator_band_other_than_the_suites_is_refused():
     with pytest.raises(ValueError, match=r"0\.25\.\.1\.21 m.*0\.25\.\.0\.89 m"):
         EvalConfig(navigator=nav)
     EvalConfig(navigator=NavigatorConfig())  # the default band is fine
+
+
+def test_the_report_compares_ours_with_the_baselines_and_the_oracle_with_random():
+    from navigator.evaluate import comparisons
+
+    every = comparisons(tuple(METHODS), ("detector", "gt"))
+    assert every[:5] == [
+        ("Ours-CF", ["FrontierExp", "RandomExp"]), ("Ours-PP", ["RandomExp"]), ("Ours-DEF", ["RandomExp"]),
+        ("Oracle", ["RandomExp"]), ("Ours-CF", ["Oracle"]),
+    ]
+    assert every[5:] == [(f"{a}-GT", [f"{b}-GT" for b in bs]) for a, bs in every[:5]]
+    assert comparisons(("RandomExp", "Ours-CF"), ("detector",)) == [("Ours-CF", ["RandomExp"])]
+    assert comparisons(("Oracle", "Ours-PP"), ("detector",)) == []  # no baseline ran
 
 
 # -- evaluate end to end -------------------------------------------------------------------
