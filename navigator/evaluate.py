@@ -149,13 +149,13 @@ def comparisons(methods: tuple[str, ...], semantics: tuple[str, ...]) -> list[tu
     Ours-CF against FrontierExp and RandomExp (point 3 of the method's claim), Ours-PP,
     Ours-DEF and the Oracle (the headroom of a perfect prediction) against RandomExp, and
     Ours-CF against the Oracle; each where the suite ran both sides."""
-    out = []
+    ran, out = set(methods), []
     for sem in semantics:
-        has = lambda *ms: all(m in methods for m in ms)  # noqa: E731
-        if has("Ours-CF") and (against := [row_label(m, sem) for m in ("FrontierExp", "RandomExp") if has(m)]):
-            out.append((row_label("Ours-CF", sem), against))
-        out += [(row_label(m, sem), [row_label("RandomExp", sem)]) for m in ("Ours-PP", "Ours-DEF", "Oracle") if has(m, "RandomExp")]
-        if has("Ours-CF", "Oracle"):
+        baselines = [row_label(m, sem) for m in ("FrontierExp", "RandomExp") if m in ran]
+        if "Ours-CF" in ran and baselines:
+            out.append((row_label("Ours-CF", sem), baselines))
+        out += [(row_label(m, sem), [row_label("RandomExp", sem)]) for m in ("Ours-PP", "Ours-DEF", "Oracle") if {m, "RandomExp"} <= ran]
+        if {"Ours-CF", "Oracle"} <= ran:
             out.append((row_label("Ours-CF", sem), [row_label("Oracle", sem)]))
     return out
 
