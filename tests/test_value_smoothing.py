@@ -36,8 +36,9 @@ def test_a_gaussian_weighted_mean_by_hand():
 
 
 def test_smoothing_picks_a_low_region_over_one_low_cell():
-    """One noisy cell at 0.5 m among 6 m cells against a 3 x 3 m basin at 2 m: the argmin
-    takes the spike without smoothing and the basin's centre with it."""
+    """One noisy cell at 0.5 m among 6 m cells against a 1 x 1 m basin at 2 m (20 x 20
+    cells of 5 cm): the argmin takes the spike without smoothing and the basin's centre
+    with it."""
     v = np.full((80, 80), 6.0, np.float32)
     v[10, 10] = 0.5
     v[40:60, 40:60] = 2.0
