@@ -15,8 +15,9 @@ on the map (at least `min_target_cells` cells) its cells, with the low obstacle 
 on (see `goal_region`), become the goal, and STOP is returned when the planner distance to
 them is within the planner's stop radius (0.5 m, half the 1 m success distance);
 otherwise the strategy puts a mid-term goal on B_exp (see
-navigator/strategies.py), falling back to RandomExp when every candidate is far, and the
-FMM planner acts. Strategies: "pp", "cf", "def" (with a door classifier, see doors.py),
+navigator/strategies.py), falling back to RandomExp when every candidate is far (and to
+FrontierExp for 50 steps when the explored area stops growing, see navigator/stall.py),
+and the FMM planner acts. Strategies: "pp", "cf", "def" (with a door classifier, see doors.py),
 "oracle" (CF on the ground-truth distance: give an OracleDistance), and the baselines
 "random" (RandomExp) and "frontier" (FrontierExp), which go for the target the same way.
 
@@ -49,6 +50,7 @@ from navigator.frontier import near_frontier_mask
 from navigator.mapper import EXPLORED, OBSTACLE, MapperConfig, SemanticMapper
 from navigator.planner import FMMPlanner, PlannerConfig
 from navigator.planner_state import dilation_kernel, mask_bbox
+from navigator.stall import StallConfig, StallMonitor
 from navigator.strategies import select_goal
 
 NAV_STRATEGIES = ("pp", "cf", "def", "oracle", "random", "frontier")
@@ -105,6 +107,7 @@ class NavigatorConfig:
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     random: RandomExpConfig = field(default_factory=RandomExpConfig)
     frontier: FrontierExpConfig = field(default_factory=FrontierExpConfig)
+    stall: StallConfig = field(default_factory=StallConfig)  # a baseline when exploring stalls (navigator/stall.py)
 
     def __post_init__(self) -> None:
         if self.strategy not in NAV_STRATEGIES:
@@ -172,6 +175,7 @@ class Navigator:
         self.planner = FMMPlanner(cfg.planner)
         self.random = RandomExp(cfg.random)
         self.frontier = FrontierExp(cfg.frontier)
+        self.stall = StallMonitor(cfg.stall, cfg.planner.cell_size_m)
         self.goal_category: str | None = None
 
     @classmethod
@@ -219,6 +223,7 @@ class Navigator:
         rng = np.random.default_rng([cfg.seed, target_index(self.goal_category)])
         self.random.reset(shape, rng)
         self.frontier.reset(shape, rng)
+        self.stall.reset()
         self.done = np.zeros(shape, bool)  # mid-term goals reached or failed
         self.ignored = np.zeros(shape, bool)  # goal-category cells that could not be reached
         self.votes = np.zeros((NUM_SEMANTIC, *shape), np.uint16)  # frames that saw category k here
@@ -388,6 +393,19 @@ class Navigator:
         if strategy == "random":
             self.mode = "random"
             return self.random.act(xo)
+        by_frontier = self.config.stall.fallback == "frontier"
+        if self.config.stall.window_steps and by_frontier:
+            self.frontier.visit(rc)  # the whole path counts as visited, not only fallback steps
+        if self.stall.stalled(self.step, int(np.count_nonzero(explored))):
+            if self.stall.trigger_steps[-1] == self.step:  # a new stall: drop our goal and the baseline's
+                self.goal_rc = None
+                self.planner.reset_goal()
+                if by_frontier:
+                    self.frontier.drop_goal()
+                else:
+                    self.random.switch_corner(self.step)
+            self.mode = "stalled"
+            return self.frontier.act(xo) if by_frontier else self.random.act(xo)
         # The network runs only where its output is used: a due prediction (see
         # _prediction_step) is made here, not on steps that drive to a mapped target or turn
         # in place; it stays due until a step gets here.

@@ -90,6 +90,9 @@ def timing_ms(timing_s: dict[str, float], label: str) -> dict[str, float]:
     return out
 
 
+STALL_BASELINE = {"frontier": "FrontierExp", "random": "RandomExp"}  # the report's names of the stall fallbacks
+
+
 def evaluate(cfg: EvalConfig, progress: bool = True, backend: str = "local", address: str | None = None) -> dict:
     """Run the suite: houses over `cfg.workers` local processes, or over a Ray cluster
     (backend "ray", `address` "auto" or host:port; one task per house)."""
@@ -179,7 +182,9 @@ def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: di
         "into the semantic band (navigator/episodes.py), l is measured to the nearest such instance",
         f"- export: `{cfg.export}`" + (f" (trained: {exports[cfg.export]['provenance'].get('command', '?')})" if cfg.export in exports else ""),
         f"- distance from bins: {cfg.navigator.bin_value}; prediction every {cfg.navigator.predict_every_steps} step(s)"
-        + (f"; smoothed with a {cfg.navigator.value_smoothing_m} m Gaussian" if cfg.navigator.value_smoothing_m else ""),
+        + (f"; smoothed with a {cfg.navigator.value_smoothing_m} m Gaussian" if cfg.navigator.value_smoothing_m else "")
+        + (f"; {STALL_BASELINE[st.fallback]} for {st.fallback_steps} steps when the explored area grew < "
+           f"{st.min_gain_m2:g} m^2 in {st.window_steps} steps" if (st := cfg.navigator.stall).window_steps else ""),
         "- Ours-DEF's door classifier is an oracle (the world's door masks), not a learned model",
         f"- {n_runs} episode runs in {wall_s / 60:.1f} min on {cfg.workers} worker process(es): "
         f"{3600 * n_runs / wall_s:.0f} episodes per hour",
@@ -246,6 +251,11 @@ def main(argv: list[str] | None = None) -> None:
                     help="Gaussian sigma (m) applied to the predicted distance before the strategies' argmin; 0: none"
                          f" (default {NavigatorConfig.value_smoothing_m})")
     ap.add_argument("--predict-every", type=int, default=1)
+    stall = NavigatorConfig().stall
+    ap.add_argument("--stall-window-steps", type=int, default=stall.window_steps,
+                    help="RandomExp for --stall-fallback-steps when the explored area grew < 1 m^2 over this many "
+                         f"strategy steps (navigator/stall.py); 0: never (default {stall.window_steps})")
+    ap.add_argument("--stall-fallback-steps", type=int, default=stall.fallback_steps)
     ap.add_argument("--figures", type=int, default=2, help="episodes (first of the first houses) with an MP4 and a PNG strip")
     ap.add_argument("--figure-episodes", type=int, nargs="*", default=[], help="these episode ids instead (episodes.json)")
     ap.add_argument("--figure-methods", nargs="+", default=["Ours-CF"], help="row labels that get figures, e.g. Ours-CF Oracle-GT")
@@ -253,7 +263,9 @@ def main(argv: list[str] | None = None) -> None:
     suite = SuiteConfig(split=a.split, first_house=a.first_house, num_houses=a.houses, episodes_per_house=a.episodes_per_house,
                         max_steps=a.max_steps, seed=a.seed)
     try:
-        nav = replace(NavigatorConfig(), bin_value=a.bin_value, predict_every_steps=a.predict_every, value_smoothing_m=a.value_smoothing_m)
+        nav = NavigatorConfig()
+        nav = replace(nav, bin_value=a.bin_value, predict_every_steps=a.predict_every, value_smoothing_m=a.value_smoothing_m,
+                      stall=replace(nav.stall, window_steps=a.stall_window_steps, fallback_steps=a.stall_fallback_steps))
     except ValueError as e:
         ap.error(str(e))
     for f in [a.export, *a.ablation]:

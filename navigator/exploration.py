@@ -140,6 +140,11 @@ class RandomExp(_PlannerPolicy):
         c = min(max(obs.window_origin_rc[1] + sc * (w - 1), 0), self.map_shape[1] - 1)
         return r, c
 
+    def switch_corner(self, step: int) -> None:
+        """Head for the next corner clockwise from `step` on (a caller that drives with
+        this policy now and then, e.g. the navigator when its exploring stalls)."""
+        self._advance(step)
+
     def _advance(self, step: int, to: int | None = None) -> None:
         self.corner_index = (self.corner_index + 1) % 4 if to is None else to
         self._corner_since = step
@@ -196,6 +201,16 @@ class FrontierExp(_PlannerPolicy):
         self._wandering = False  # the goal is a random cell, not a frontier
         self.reached_goals: list[tuple[int, int]] = []
         self.failed_goals: list[tuple[int, int]] = []
+
+    def visit(self, agent_rc) -> None:
+        """Mark the agent's position as visited (done by act; a caller that drives with this
+        policy now and then calls it on the other steps, so that the whole path counts)."""
+        stamp_disk(self.visited, agent_rc, self._visited_radius_cells)
+
+    def drop_goal(self) -> None:
+        """Forget the current goal: the next act selects a new one."""
+        self.goal_rc = None
+        self.planner.reset_goal()
 
     @property
     def _visited_radius_cells(self) -> float:

@@ -250,6 +250,8 @@ def test_evaluate_writes_report_results_and_figures(eval_runs):
     assert (figs / f"{stem}.mp4").stat().st_size > 0 and (figs / f"{stem}.png").stat().st_size > 0
     assert sorted(p.name for p in figs.iterdir()) == [f"{stem}.mp4", f"{stem}.png"]  # figures=1: one episode
     assert "Distance prediction during navigation (table I)" in md
+    setup = md.split("## Setup")[1].split("##")[0]
+    assert "smoothed with a 0.5 m Gaussian; FrontierExp for 50 steps when the explored area grew < 1 m^2 in 50 steps" in setup
     assert md.split("## Figures")[1].strip().splitlines() == [f"- `figures/{stem}.mp4` and `figures/{stem}.png`"]
 
 
@@ -294,6 +296,13 @@ def test_main_rejects_missing_export(tmp_path, capsys):
     assert e.value.code != 0
     err = capsys.readouterr().err
     assert str(missing) in err and "config.json" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_main_rejects_a_bad_stall_setting(tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--out", str(tmp_path / "out"), "--houses", "1", "--methods", "RandomExp", "--stall-window-steps", "-3"])
+    assert e.value.code != 0 and "window_steps" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
 
 
