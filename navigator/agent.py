@@ -37,7 +37,6 @@ from collections import defaultdict
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from datagen.camera import Pose
@@ -49,13 +48,12 @@ from navigator.exploration import ExplorationObs, FrontierExp, FrontierExpConfig
 from navigator.frontier import near_frontier_mask
 from navigator.mapper import EXPLORED, OBSTACLE, MapperConfig, SemanticMapper
 from navigator.planner import FMMPlanner, PlannerConfig
-from navigator.planner_state import dilation_kernel, mask_bbox
 from navigator.stall import StallConfig, StallMonitor
 from navigator.strategies import select_goal
+from navigator.targets import add_votes, big_pieces, support_region, trusted_cells
 
 NAV_STRATEGIES = ("pp", "cf", "def", "oracle", "random", "frontier")
 _MODEL_STRATEGIES = ("pp", "cf", "def", "oracle")
-_BOX3 = np.ones((3, 3), np.uint8)
 
 
 @dataclass(frozen=True)
@@ -288,25 +286,12 @@ class Navigator:
         self.timing_s["distance prediction"] += time.perf_counter() - t0
 
     def _vote(self, labels: np.ndarray) -> None:
-        """Count, per cell, the frames whose band points fell on it, and per category the
-        frames that labelled it so (each frame counts once per cell; labels of pixels at a
-        mask's border do not count, see NavigatorConfig)."""
-        r, c, pix = self.mapper.last_band
-        if not len(r):
-            return
-        inner = (cv2.erode(labels, _BOX3) == labels) & (cv2.dilate(labels, _BOX3) == labels)
-        sem = np.where(inner, labels, -1).reshape(-1)[pix]
-        n2 = self.band_votes.size
-        cell = r.astype(np.int64) * self.band_votes.shape[1] + c
-        self.band_votes.reshape(-1)[np.unique(cell)] += 1
-        lab = sem >= 0
-        if lab.any():
-            self.votes.reshape(-1)[np.unique(sem[lab].astype(np.int64) * n2 + cell[lab])] += 1
+        """Count this frame into the votes (navigator.targets.add_votes)."""
+        add_votes(self.votes, self.band_votes, labels, *self.mapper.last_band)
 
     def trusted(self, votes: np.ndarray, band: np.ndarray) -> np.ndarray:
         """Which mapped category cells the votes support (see NavigatorConfig)."""
-        cfg = self.config
-        return (votes >= cfg.target_min_votes) & (votes >= cfg.target_min_vote_fraction * band)
+        return trusted_cells(votes, band, self.config.target_min_votes, self.config.target_min_vote_fraction)
 
     def model_input(self) -> np.ndarray:
         """The local map with only the trusted category cells: the model was trained on
@@ -328,41 +313,17 @@ class Navigator:
 
     def target_mask(self) -> np.ndarray:
         """The trusted goal-category cells (see NavigatorConfig), minus unreachable ones."""
-        cfg = self.config
         m = self.mapper.global_map[self.goal_channel] & ~self.ignored
         if not m.any():
             return m
         m &= self.trusted(self.votes[self.goal_channel - 2], self.band_votes)
-        if int(m.sum()) < cfg.min_target_cells:
-            return np.zeros_like(m)
-        n, lab, stats, _ = cv2.connectedComponentsWithStats(m.view(np.uint8), connectivity=8)
-        keep = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= cfg.min_target_cells) + 1
-        return np.isin(lab, keep) if len(keep) < n - 1 else m
+        return big_pieces(m, self.config.min_target_cells)
 
     def goal_region(self, target: np.ndarray) -> np.ndarray:
-        """`target` plus the low obstacle cells joined to it within support_reach_m:
-        what the object stands on, as the ground truth counts it (tall cells, walls among
-        them, are never added, so the region does not reach into the next room)."""
-        box = mask_bbox(target)
+        """`target` plus the low obstacle cells joined to it within support_reach_m (what
+        the object stands on, navigator.targets.support_region)."""
         reach = self.config.support_reach_m / self.config.planner.cell_size_m
-        k = int(math.floor(reach))
-        if box is None or k < 1:
-            return target
-        n = target.shape[0]
-        r0, r1, c0, c1 = max(box[0] - k, 0), min(box[1] + k + 1, n), max(box[2] - k, 0), min(box[3] + k + 1, target.shape[1])
-        t, tall = target[r0:r1, c0:c1], self.mapper.tall[r0:r1, c0:c1]
-        low = self.mapper.global_map[OBSTACLE, r0:r1, c0:c1] & ~tall & ~t
-        cand = low & cv2.dilate(t.view(np.uint8), dilation_kernel(reach)).view(bool)
-        if not cand.any():
-            return target
-        # joined through gaps of up to 2 cells (a far table top is sampled in strips), but
-        # never across a tall cell (a wall with low furniture on its other side)
-        bridged = cv2.dilate((t | cand).view(np.uint8), _BOX3).view(bool) & (~tall | t)
-        _, lab = cv2.connectedComponents(bridged.view(np.uint8), connectivity=8)
-        joined = cand & np.isin(lab, np.unique(lab[t]))
-        out = target.copy()
-        out[r0:r1, c0:c1] |= joined
-        return out
+        return support_region(target, self.mapper.global_map[OBSTACLE], self.mapper.tall, reach)
 
     def _decide(self, pose: Pose) -> int:
         g = self.mapper.global_map
