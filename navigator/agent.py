@@ -13,8 +13,9 @@ the local map every `predict_every_steps` (default every step) from the end of t
 look-around on (the turns in place need no prediction); once the goal category is
 on the map (at least `min_target_cells` cells) its cells, with the low obstacle it stands
 on (see `goal_region`), become the goal, and STOP is returned when the planner distance to
-them is within the planner's stop radius (0.5 m, half the 1 m success distance);
-otherwise the strategy puts a mid-term goal on B_exp (see
+them is within the planner's stop radius (0.5 m, half the 1 m success distance); a
+goal-category piece that one frame showed but the votes do not trust yet is first driven
+to, to look again (`verify_sightings`); otherwise the strategy puts a mid-term goal on B_exp (see
 navigator/strategies.py), falling back to RandomExp when every candidate is far (and to
 FrontierExp for 50 steps when the explored area stops growing, see navigator/stall.py),
 and the FMM planner acts. Strategies: "pp", "cf", "def" (with a door classifier, see doors.py),
@@ -88,6 +89,14 @@ class NavigatorConfig:
     target_min_votes: int = 2
     target_min_vote_fraction: float = 0.25
     min_target_cells: int = 4
+    # A sighting to verify: goal-category cells that one frame labelled (a piece of >=
+    # min_target_cells) but that are not trusted yet. Every method alike drives towards it
+    # until it is trusted (then it is the goal), reached, unreachable, or seen in more than
+    # verify_max_misses frames without the label: a goal seen in a single frame while the
+    # agent turned by would otherwise be left behind. Chosen on 270 validation episodes (SPL
+    # +0.022 for Ours-CF, +0.027 for RandomExp). False: single sightings are ignored.
+    verify_sightings: bool = True
+    verify_max_misses: int = 2
     # The goal region adds to the goal cells the low (not tall, see navigator/mapper.py)
     # obstacle cells joined to them within this reach: the stand under a tv, the table
     # under a plant, which the ground truth counts as the object (DESIGN.md section 3). A tv
@@ -112,6 +121,8 @@ class NavigatorConfig:
             raise ValueError(f"unknown strategy {self.strategy!r}; expected one of {NAV_STRATEGIES}")
         if self.bin_value not in BIN_VALUES:
             raise ValueError(f"bin_value must be one of {BIN_VALUES}, got {self.bin_value!r}")
+        if self.verify_max_misses < 0:
+            raise ValueError(f"verify_max_misses must be >= 0, got {self.verify_max_misses}")
         if self.predict_every_steps < 1 or self.min_target_cells < 1 or self.target_min_votes < 1:
             raise ValueError("predict_every_steps, min_target_cells and target_min_votes must be >= 1")
         if not 0 <= self.value_smoothing_m < math.inf:
@@ -224,6 +235,7 @@ class Navigator:
         self.stall.reset()
         self.done = np.zeros(shape, bool)  # mid-term goals reached or failed
         self.ignored = np.zeros(shape, bool)  # goal-category cells that could not be reached
+        self.checked = np.zeros(shape, bool)  # sightings reached or unreachable without being confirmed
         self.votes = np.zeros((NUM_SEMANTIC, *shape), np.uint16)  # frames that saw category k here
         self.band_votes = np.zeros(shape, np.uint16)  # frames with any band point here
         self._value = np.full(shape, np.inf, np.float32)
@@ -319,6 +331,16 @@ class Navigator:
         m &= self.trusted(self.votes[self.goal_channel - 2], self.band_votes)
         return big_pieces(m, self.config.min_target_cells)
 
+    def sighting_mask(self) -> np.ndarray:
+        """Goal-category cells to verify (see NavigatorConfig.verify_sightings)."""
+        cfg = self.config
+        if not cfg.verify_sightings:
+            return np.zeros(self.checked.shape, bool)
+        v = self.votes[self.goal_channel - 2]
+        m = self.mapper.global_map[self.goal_channel] & ~self.ignored & ~self.checked
+        m &= (v >= 1) & (self.band_votes <= v.astype(np.int32) + cfg.verify_max_misses) & ~self.trusted(v, self.band_votes)
+        return big_pieces(m, cfg.min_target_cells) if m.any() else m
+
     def goal_region(self, target: np.ndarray) -> np.ndarray:
         """`target` plus the low obstacle cells joined to it within support_reach_m (what
         the object stands on, navigator.targets.support_region)."""
@@ -343,6 +365,14 @@ class Navigator:
         if self.step < self.config.look_around_turns:
             self.mode = "look around"
             return TURN_LEFT
+        sighting = self.sighting_mask()
+        if sighting.any():
+            res = self.planner.plan(obstacle, explored, self.goal_region(sighting), rc, hd)
+            if res.reachable and not res.failed and res.action != STOP:
+                self.mode, self.goal_rc = "verify", None
+                return res.action
+            self.checked |= sighting  # reached without a second sighting, or unreachable
+            self.planner.reset_goal()
         strategy = self.config.strategy
         xo = ExplorationObs(
             obstacle=obstacle, explored=explored, agent_rc=rc, heading_deg=hd, step=self.step,

@@ -184,7 +184,8 @@ def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: di
         f"- distance from bins: {cfg.navigator.bin_value}; prediction every {cfg.navigator.predict_every_steps} step(s)"
         + (f"; smoothed with a {cfg.navigator.value_smoothing_m} m Gaussian" if cfg.navigator.value_smoothing_m else "")
         + (f"; {STALL_BASELINE[st.fallback]} for {st.fallback_steps} steps when the explored area grew < "
-           f"{st.min_gain_m2:g} m^2 in {st.window_steps} steps" if (st := cfg.navigator.stall).window_steps else ""),
+           f"{st.min_gain_m2:g} m^2 in {st.window_steps} steps" if (st := cfg.navigator.stall).window_steps else "")
+        + ("; single-frame sightings of the goal verified" if cfg.navigator.verify_sightings else ""),
         "- Ours-DEF's door classifier is an oracle (the world's door masks), not a learned model",
         f"- {n_runs} episode runs in {wall_s / 60:.1f} min on {cfg.workers} worker process(es): "
         f"{3600 * n_runs / wall_s:.0f} episodes per hour",

@@ -251,7 +251,8 @@ def test_evaluate_writes_report_results_and_figures(eval_runs):
     assert sorted(p.name for p in figs.iterdir()) == [f"{stem}.mp4", f"{stem}.png"]  # figures=1: one episode
     assert "Distance prediction during navigation (table I)" in md
     setup = md.split("## Setup")[1].split("##")[0]
-    assert "smoothed with a 0.5 m Gaussian; FrontierExp for 50 steps when the explored area grew < 1 m^2 in 50 steps" in setup
+    assert ("smoothed with a 0.5 m Gaussian; FrontierExp for 50 steps when the explored area grew < 1 m^2 in 50 steps; "
+            "single-frame sightings of the goal verified") in setup
     assert md.split("## Figures")[1].strip().splitlines() == [f"- `figures/{stem}.mp4` and `figures/{stem}.png`"]
 
 
