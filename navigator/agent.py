@@ -336,10 +336,12 @@ class Navigator:
         cfg = self.config
         if not cfg.verify_sightings:
             return np.zeros(self.checked.shape, bool)
-        v = self.votes[self.goal_channel - 2]
         m = self.mapper.global_map[self.goal_channel] & ~self.ignored & ~self.checked
+        if not m.any():  # the goal category not labelled yet: most steps
+            return m
+        v = self.votes[self.goal_channel - 2]
         m &= (v >= 1) & (self.band_votes <= v.astype(np.int32) + cfg.verify_max_misses) & ~self.trusted(v, self.band_votes)
-        return big_pieces(m, cfg.min_target_cells) if m.any() else m
+        return big_pieces(m, cfg.min_target_cells)
 
     def goal_region(self, target: np.ndarray) -> np.ndarray:
         """`target` plus the low obstacle cells joined to it within support_reach_m (what

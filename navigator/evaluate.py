@@ -90,9 +90,6 @@ def timing_ms(timing_s: dict[str, float], label: str) -> dict[str, float]:
     return out
 
 
-STALL_BASELINE = {"frontier": "FrontierExp", "random": "RandomExp"}  # the report's names of the stall fallbacks
-
-
 def evaluate(cfg: EvalConfig, progress: bool = True, backend: str = "local", address: str | None = None) -> dict:
     """Run the suite: houses over `cfg.workers` local processes, or over a Ray cluster
     (backend "ray", `address` "auto" or host:port; one task per house)."""
@@ -183,7 +180,7 @@ def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: di
         f"- export: `{cfg.export}`" + (f" (trained: {exports[cfg.export]['provenance'].get('command', '?')})" if cfg.export in exports else ""),
         f"- distance from bins: {cfg.navigator.bin_value}; prediction every {cfg.navigator.predict_every_steps} step(s)"
         + (f"; smoothed with a {cfg.navigator.value_smoothing_m} m Gaussian" if cfg.navigator.value_smoothing_m else "")
-        + (f"; {STALL_BASELINE[st.fallback]} for {st.fallback_steps} steps when the explored area grew < "
+        + (f"; {next(m for m, s in METHODS.items() if s == st.fallback)} for {st.fallback_steps} steps when the explored area grew < "
            f"{st.min_gain_m2:g} m^2 in {st.window_steps} steps" if (st := cfg.navigator.stall).window_steps else "")
         + ("; single-frame sightings of the goal verified" if cfg.navigator.verify_sightings else ""),
         "- Ours-DEF's door classifier is an oracle (the world's door masks), not a learned model",
@@ -254,8 +251,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--predict-every", type=int, default=1)
     stall = NavigatorConfig().stall
     ap.add_argument("--stall-window-steps", type=int, default=stall.window_steps,
-                    help="RandomExp for --stall-fallback-steps when the explored area grew < 1 m^2 over this many "
-                         f"strategy steps (navigator/stall.py); 0: never (default {stall.window_steps})")
+                    help=f"the stall fallback ({stall.fallback}) for --stall-fallback-steps when the explored area grew "
+                         f"< {stall.min_gain_m2:g} m^2 over this many strategy steps (navigator/stall.py); 0: never "
+                         f"(default {stall.window_steps})")
     ap.add_argument("--stall-fallback-steps", type=int, default=stall.fallback_steps)
     ap.add_argument("--figures", type=int, default=2, help="episodes (first of the first houses) with an MP4 and a PNG strip")
     ap.add_argument("--figure-episodes", type=int, nargs="*", default=[], help="these episode ids instead (episodes.json)")

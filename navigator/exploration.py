@@ -239,7 +239,7 @@ class FrontierExp(_PlannerPolicy):
         return divmod(int(self.rng.choice(far)), self.map_shape[1])
 
     def _act(self, obs: ExplorationObs) -> int:
-        stamp_disk(self.visited, obs.agent_rc, self._visited_radius_cells)
+        self.visit(obs.agent_rc)
         front = frontier_mask(obs.explored, obs.obstacle)
         if self.goal_rc is not None and self.config.drop_seen_goals and not self._wandering and not front[self.goal_rc]:
             self.goal_rc = None
