@@ -12,8 +12,10 @@ Each step: the mapper adds the frame to the 17-channel map; the distance model r
 the local map every `predict_every_steps` (default every step) from the end of the
 look-around on (the turns in place need no prediction); once the goal category is
 on the map (at least `min_target_cells` cells) its cells, with the low obstacle it stands
-on (see `goal_region`), become the goal, and STOP is returned when the planner distance to
-them is within the planner's stop radius (0.5 m, half the 1 m success distance); a
+on (see `goal_region`), become the goal, planned on the exact fine field, and STOP is
+returned when the planner distance to them is within the planner's stop radius (0.5 m,
+half the 1 m success distance), or when a forward step taken within 0.8 m of them was
+blocked (`blocked_stop_radius_m`); a
 goal-category piece that one frame showed but the votes do not trust yet is first driven
 to, to look again (`verify_sightings`); otherwise the strategy puts a mid-term goal on B_exp (see
 navigator/strategies.py), falling back to RandomExp when every candidate is far (and to
@@ -48,10 +50,11 @@ from navigator.doors import DoorClassifier
 from navigator.exploration import ExplorationObs, FrontierExp, FrontierExpConfig, RandomExp, RandomExpConfig, stamp_disk
 from navigator.frontier import near_frontier_mask
 from navigator.mapper import EXPLORED, OBSTACLE, MapperConfig, SemanticMapper
+from navigator.observation import parse_observation
 from navigator.planner import FMMPlanner, PlannerConfig
 from navigator.stall import StallConfig, StallMonitor
 from navigator.strategies import select_goal
-from navigator.targets import add_votes, big_pieces, support_region, trusted_cells
+from navigator.targets import add_votes, big_pieces, nearest_cell_m, support_region, trusted_cells
 
 NAV_STRATEGIES = ("pp", "cf", "def", "oracle", "random", "frontier")
 _MODEL_STRATEGIES = ("pp", "cf", "def", "oracle")
@@ -103,6 +106,12 @@ class NavigatorConfig:
     # stands up to 0.43 m behind its stand's front edge; without this its cells are cut off
     # from the floor and no method can stop at it.
     support_reach_m: float = 0.45
+    # STOP also when a forward step towards the mapped goal was blocked (a collision)
+    # within this distance of it, both by the planner (to the goal region) and in a
+    # straight line (to the goal category's cells): the last stretch of the approach is
+    # closed (a stand against a wall, a chair among others), and the goal is inside the 1 m
+    # success distance with 0.2 m to spare for map error. 0: only at the stop radius.
+    blocked_stop_radius_m: float = 0.8
     collision_min_move_m: float = 0.05
     # Turns in place (TURN_LEFT, 30 deg each) at the start of an episode before any
     # strategy acts, for every method alike: 11 turns show the whole circle around the start
@@ -133,43 +142,8 @@ class NavigatorConfig:
             raise ValueError(f"target_min_vote_fraction must be in [0, 1], got {self.target_min_vote_fraction}")
         if not 0 < self.door_sector_deg <= 360 or not 0 <= self.door_threshold <= 1:
             raise ValueError("door_sector_deg must be in (0, 360] and door_threshold in [0, 1]")
-        if min(self.frontier_radius_m, self.goal_keep_margin_m, self.goal_done_radius_m, self.collision_min_move_m, self.support_reach_m, self.goal_tie_m) < 0:
+        if min(self.frontier_radius_m, self.goal_keep_margin_m, self.goal_done_radius_m, self.collision_min_move_m, self.support_reach_m, self.goal_tie_m, self.blocked_stop_radius_m) < 0:
             raise ValueError("radii, margins and collision_min_move_m must be >= 0")
-
-
-def parse_observation(obs, camera) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, Pose]:
-    """(depth, labels, rgb, pose) of an observation, checked against the camera."""
-    h, w = camera.height_px // camera.map_stride, camera.width_px // camera.map_stride
-    depth = getattr(obs, "depth_m", None)
-    if not isinstance(depth, np.ndarray) or depth.shape != (h, w) or depth.dtype.kind != "f":
-        got = None if not isinstance(depth, np.ndarray) else f"{depth.shape} {depth.dtype}"
-        raise ValueError(f"observation depth_m must be a float ({h}, {w}) array in metres, got {got}")
-    sem = getattr(obs, "semantic", None)
-    if not isinstance(sem, np.ndarray):
-        raise ValueError(f"observation semantic must be an array, got {type(sem).__name__}")
-    if sem.shape == (NUM_SEMANTIC, h, w) and sem.dtype == bool:
-        labels = np.where(sem.any(axis=0), sem.argmax(axis=0), -1).astype(np.int16)
-    elif sem.shape == (h, w) and sem.dtype.kind in "iu":
-        labels = sem.astype(np.int16)
-        if labels.size and (labels.min() < -1 or labels.max() >= NUM_SEMANTIC):
-            raise ValueError(f"observation semantic labels must be in -1..{NUM_SEMANTIC - 1}, got {labels.min()}..{labels.max()}")
-    else:
-        raise ValueError(
-            f"observation semantic must be ({h}, {w}) integer labels or ({NUM_SEMANTIC}, {h}, {w}) bool masks, got {sem.shape} {sem.dtype}"
-        )
-    rgb = getattr(obs, "rgb", None)
-    if rgb is not None and (not isinstance(rgb, np.ndarray) or rgb.ndim != 3 or rgb.shape[2] != 3):
-        raise ValueError(f"observation rgb must be (H, W, 3) or None, got {getattr(rgb, 'shape', type(rgb).__name__)}")
-    p = getattr(obs, "pose", None)
-    if not isinstance(p, Pose):
-        try:
-            x, y, hd = (float(v) for v in p)
-        except (TypeError, ValueError) as e:
-            raise ValueError(f"observation pose must be a Pose or (x_m, y_m, heading_deg), got {p!r}") from e
-        p = Pose(x, y, hd)
-    if not all(math.isfinite(v) for v in (p.x_m, p.y_m, p.heading_deg)):
-        raise ValueError(f"observation pose is not finite: {p}")
-    return depth, labels, rgb, p
 
 
 class Navigator:
@@ -212,6 +186,8 @@ class Navigator:
         self.goal_channel = 2 + target_index(goal_category)
         self.step = 0
         self._last_action: int | None = None
+        self._bumped = False  # the last MOVE_FORWARD did not move the agent
+        self.target_distance_m = math.inf  # planner distance to the mapped goal's region, last planned
         self._last_pose: Pose | None = None
         self.prediction: Prediction | None = None
         self.prediction_origin_rc = (0, 0)
@@ -246,11 +222,13 @@ class Navigator:
             raise RuntimeError("call reset(goal_category) before act()")
         cfg = self.config
         depth, labels, rgb, pose = parse_observation(obs, cfg.mapper.camera)
+        self._bumped = False
         if self._last_pose is None:
             self._start(pose)
         elif self._last_action == MOVE_FORWARD:
             moved = math.hypot(pose.x_m - self._last_pose.x_m, pose.y_m - self._last_pose.y_m)
             if moved < cfg.collision_min_move_m:
+                self._bumped = True
                 self.collisions += 1
                 rc = self.mapper.agent_rc(pose)
                 for p in (self.planner, self.random.planner, self.frontier.planner):
@@ -355,8 +333,12 @@ class Navigator:
         rc, hd = self.mapper.agent_rc(pose), pose.heading_deg
         target = self.target_mask()
         if target.any():
-            res = self.planner.plan(obstacle, explored, self.goal_region(target), rc, hd)
-            if res.action == STOP:
+            # exact: the object's approach on the fine field all the way (FMMPlanner.plan)
+            res = self.planner.plan(obstacle, explored, self.goal_region(target), rc, hd, exact=True)
+            # self.mode is still the last step's: a bump of the target approach's own step
+            blocked = self._bumped and self.mode == "target" and self._blocked_near(target, rc)
+            self.target_distance_m = res.distance_m
+            if res.action == STOP or blocked:
                 self.mode = "stop"
                 return STOP
             if res.reachable and not res.failed:
@@ -369,7 +351,7 @@ class Navigator:
             return TURN_LEFT
         sighting = self.sighting_mask()
         if sighting.any():
-            res = self.planner.plan(obstacle, explored, self.goal_region(sighting), rc, hd)
+            res = self.planner.plan(obstacle, explored, self.goal_region(sighting), rc, hd, exact=True)
             if res.reachable and not res.failed and res.action != STOP:
                 self.mode, self.goal_rc = "verify", None
                 return res.action
@@ -420,6 +402,14 @@ class Navigator:
             self._done(self.goal_rc)  # reached (STOP) or failed: rule the spot out, choose again
         self.mode = "random"
         return TURN_LEFT
+
+    def _blocked_near(self, target: np.ndarray, rc) -> bool:
+        """After a blocked step of the target approach: whether it was taken within
+        blocked_stop_radius_m of the goal, by the planner (the distance it was taken from,
+        to the goal region) and in a straight line to the goal category's own cells (the
+        region may hold a table beside a chair)."""
+        r = self.config.blocked_stop_radius_m
+        return r > 0 and self.target_distance_m <= r and nearest_cell_m(target, rc, self.config.planner.cell_size_m) <= r
 
     def _done(self, rc: tuple[int, int]) -> None:
         stamp_disk(self.done, (rc[0] + 0.5, rc[1] + 0.5), self.config.goal_done_radius_m / self.config.planner.cell_size_m)

@@ -224,8 +224,12 @@ class FMMPlanner:
         self._reach = {"cell": cell, "dil": dil, "collisions": self.marks.collisions, "out": out}
         return out
 
-    def plan(self, obstacle: np.ndarray, explored: np.ndarray, goal_mask: np.ndarray, agent_rc, heading_deg: float) -> PlanResult:
-        """The next action towards the nearest goal cell (any cell of `goal_mask`)."""
+    def plan(self, obstacle: np.ndarray, explored: np.ndarray, goal_mask: np.ndarray, agent_rc, heading_deg: float,
+             exact: bool = False) -> PlanResult:
+        """The next action towards the nearest goal cell (any cell of `goal_mask`). `exact`:
+        never the coarse field (see PlannerConfig.coarse_above_cells), for goals whose
+        approach must be planned on the fine domain all the way (an object: its region's
+        edge can leave slivers of the dilated band that the coarse grid steps over)."""
         c = self.config
         self._check(obstacle, explored)
         goal_mask = np.asarray(goal_mask, dtype=bool)
@@ -241,6 +245,8 @@ class FMMPlanner:
         cell = self.marks.cell(agent_rc)
         self.marks.visit(cell)
         cached = self._reusable(obstacle, goal, cell)
+        if cached is not None and exact and cached["coarse"]:
+            cached = None
         if cached is None:
             goal_box = None  # inclusive, from the (row-major sorted) flat indices
             if goal.size:
@@ -248,7 +254,7 @@ class FMMPlanner:
                 goal_box = (int(goal[0]) // self.shape[1], int(goal[-1]) // self.shape[1], int(cols.min()), int(cols.max()))
             box = self.marks.crop_box([mask_bbox(explored), goal_box], cell)
             hint = self._hint(goal_mask, goal_box, cell)
-            cached = self.fields.field(obstacle, explored, goal_mask, goal_box, box, cell, hint)
+            cached = self.fields.field(obstacle, explored, goal_mask, goal_box, box, cell, hint, coarse=not exact)
             cached.update({
                 "age": 0, "collisions": self.marks.collisions, "near": self._near(obstacle, cell).copy(),
                 "near_at": cell, "goal": goal,

@@ -240,7 +240,7 @@ class GoalFields:
             return None
         return {"box": bb, "field": field, "dom": dom, "coarse": False}
 
-    def field(self, obstacle, explored, goal_mask, goal_box, box, cell, hint) -> dict:
+    def field(self, obstacle, explored, goal_mask, goal_box, box, cell, hint, coarse: bool = True) -> dict:
         """The FMM field from the goal over the planning domain inside `box` (or a smaller
         crop of it), under the full dilation, or the fallback one where the full one cuts
         the agent off: {"box", "field", "dom", "coarse"}.
@@ -249,10 +249,11 @@ class GoalFields:
         distance and the band is small; the coarse field (in that band when it is smaller
         than `box`, else in `box`), refined to the fine band near the goal; the fine field
         in `box`. Whether the agent is cut off is decided by the 4-connected pieces of the
-        fine domain (the FMM stencil's connectivity), so an unreachable goal costs no FMM."""
+        fine domain (the FMM stencil's connectivity), so an unreachable goal costs no FMM.
+        `coarse=False`: never the coarse field."""
         c = self.config
         out = None
-        big = bool(c.coarse_above_cells) and area(box) > c.coarse_above_cells
+        big = coarse and bool(c.coarse_above_cells) and area(box) > c.coarse_above_cells
         for dil in dict.fromkeys((c.obstacle_dilation_cells, c.fallback_dilation_cells)):
             if hint is not None:
                 bound, bb = self.band_box(goal_box, box, cell, hint)

@@ -75,3 +75,13 @@ def support_region(target: np.ndarray, obstacle: np.ndarray, tall: np.ndarray, r
     out = target.copy()
     out[r0:r1, c0:c1] |= joined
     return out
+
+
+def nearest_cell_m(mask: np.ndarray, rc, cell_size_m: float) -> float:
+    """Straight-line distance (m) from the continuous position `rc` (cells, centres at
+    +0.5) to the centre of the nearest cell of `mask`; inf when the mask is empty."""
+    cells = np.argwhere(mask)
+    if not len(cells):
+        return math.inf
+    d = cells + 0.5 - np.asarray(rc, float)
+    return float(np.sqrt((d * d).sum(1).min()) * cell_size_m)

@@ -14,10 +14,11 @@ from datagen.categories import target_index
 from datagen.geodesic import target_distance_maps
 from datagen.simulator import SimConfig, Simulator
 from datagen.topdown import compute_topdown
-from navigator.actions import STOP
+from navigator.actions import MOVE_FORWARD, STOP
 from navigator.agent import Navigator, NavigatorConfig
 from navigator.distance import OracleDistance
 from navigator.mapper import OBSTACLE
+from navigator.targets import nearest_cell_m
 
 STAND = (-0.6, 1.58, 0.6, 2.0)  # x0, y0, x1, y1: a 1.2 x 0.42 x 0.5 m tv stand against the wall
 WALL = (-2.0, 2.0, 2.0, 2.12)  # 0.12 m thick, 2.5 m high, behind the stand
@@ -156,3 +157,64 @@ def test_goal_region_never_bridges_a_tall_cell():
     obstacle[101] = False  # a free (unsampled) row: bridged
     region = nav.goal_region(target)
     assert region[102:104, 100:110].all() and not region[101].any()
+
+
+def chair_room(kit):
+    kit.floor(-2.0, -1.5, 2.0, 2.0)
+    kit.obj("chair", (0.0, 1.4), (0.45, 0.45, 0.9), kind="chair")
+    scene = kit.build("a chair")
+    td = compute_topdown(scene)
+    return scene, td
+
+
+def approach(scene, td, goal: str, cfg: NavigatorConfig, planner_m: tuple[float, float], straight_m: tuple[float, float]):
+    """Drive the Oracle towards `goal`; at the first forward step of the target approach
+    whose planner distance (to the goal region) and straight-line distance (to the goal's
+    cells) lie in the given ranges, the robot reports no motion (the same observation
+    again, as a blocked base does). Returns (action after the bump, navigator, the
+    planner distance the blocked step was taken from)."""
+    nav = Navigator(replace(cfg, strategy="oracle"), OracleDistance(target_distance_maps(scene, td), td.grid))
+    sim = Simulator(scene, td, SimConfig(semantic_mode="gt"))
+    nav.reset(goal)
+    obs = sim.reset(START)
+    for _ in range(60):
+        action = nav.act(obs)
+        assert action != STOP, f"stopped before the bump, {nav.target_distance_m:.2f} m from the region"
+        if nav.mode == "target" and action == MOVE_FORWARD:
+            rc = nav.mapper.agent_rc(obs.pose)
+            straight = nearest_cell_m(nav.target_mask(), rc, nav.config.planner.cell_size_m)
+            d = nav.target_distance_m
+            if planner_m[0] < d <= planner_m[1] and straight_m[0] < straight <= straight_m[1]:
+                return nav.act(obs), nav, d  # blocked: the pose did not change
+        obs = sim.step(action)
+    raise AssertionError(f"no forward step of the approach within {planner_m} / {straight_m} m")
+
+
+def test_a_blocked_step_close_to_the_goal_stops(scene_kit):
+    """A forward step towards the mapped chair that the robot reports blocked: STOP when
+    it was taken within blocked_stop_radius_m (0.8 m) of it; the approach goes on when it
+    was farther, and with the rule off (0)."""
+    scene, td = chair_room(scene_kit())
+    cfg = NavigatorConfig()
+    stop_r, near_r = cfg.planner.stop_radius_m, cfg.blocked_stop_radius_m
+    action, nav, d = approach(scene, td, "chair", cfg, (stop_r, near_r), (0.0, near_r))
+    assert action == STOP and nav.mode == "stop" and nav.collisions == 1
+    assert nav.target_distance_m > d, "the bump's mark closed the straight way: the rule reads the distance before it"
+    action, nav, _ = approach(scene, td, "chair", cfg, (near_r + 0.1, 3.0), (0.0, 9.0))
+    assert action != STOP and nav.mode == "target" and nav.collisions == 1
+    action, nav, _ = approach(scene, td, "chair", replace(cfg, blocked_stop_radius_m=0.0), (stop_r, near_r), (0.0, near_r))
+    assert action != STOP and nav.mode == "target" and nav.collisions == 1
+
+
+def test_a_blocked_step_near_the_region_but_not_the_object_goes_on(scene_kit):
+    """The tv stands 0.37 m behind its stand's front edge: a blocked step within 0.8 m of
+    the region (the stand) but farther from the screen's cells goes on, as for a chair
+    whose region holds the table beside it."""
+    scene, td, _ = tv_room(scene_kit())
+    cfg = NavigatorConfig()
+    action, nav, _ = approach(scene, td, "tv", cfg, (cfg.planner.stop_radius_m, cfg.blocked_stop_radius_m), (cfg.blocked_stop_radius_m, 9.0))
+    assert action != STOP and nav.mode == "target" and nav.collisions == 1
+
+def test_bad_blocked_stop_radius_raises():
+    with pytest.raises(ValueError, match="radii"):
+        NavigatorConfig(blocked_stop_radius_m=-0.5)

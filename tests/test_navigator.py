@@ -35,7 +35,8 @@ from datagen.simulator import (
     Simulator,
 )
 from datagen.topdown import GridSpec
-from navigator.agent import Navigator, NavigatorConfig, parse_observation
+from navigator.agent import Navigator, NavigatorConfig
+from navigator.observation import parse_observation
 from navigator.distance import ModelDistance, OracleDistance, Prediction
 from navigator.doors import OracleDoorClassifier
 from navigator.episodes import SuiteConfig, load_house, make_episodes

@@ -423,24 +423,31 @@ def test_coarse_config_validation():
     assert PlannerConfig().coarse_above_cells >= 120 * 120
 
 
-@pytest.mark.parametrize("seed", range(8))
-def test_coarse_field_keeps_reachability_stop_and_distance(seed):
-    """The coarse field (forced on every crop) against the fine one: the same reachable
-    flag, the same STOP decisions with the exact distance near the goal, and a distance
-    within a few percent farther away."""
+def fine_and_coarse_trials(seed: int, rng_seed: int, trials: int):
+    """On random_rooms(seed): a planner on the fine field and one that goes coarse on every
+    crop, and `trials` (agent position, single-cell goal) pairs of free cells; both
+    planners are reset before each pair is yielded as (world, explored, fine, coarse, rc, goal)."""
     world = random_rooms(seed)
-    rng = np.random.default_rng(100 + seed)
+    rng = np.random.default_rng(rng_seed)
     explored = np.ones_like(world)
     fine = FMMPlanner(PlannerConfig(coarse_above_cells=0), shape=world.shape)
     coarse = FMMPlanner(PlannerConfig(coarse_above_cells=1), shape=world.shape)
-    used = 0
-    for _ in range(12):
+    for _ in range(trials):
         agent, g = free_cell(world, rng), free_cell(world, rng, clear=1)
         goal = np.zeros_like(world)
         goal[g] = True
         for p in (fine, coarse):
             p.reset(world.shape)
-        rc = (agent[0] + 0.5, agent[1] + 0.5)
+        yield world, explored, fine, coarse, (agent[0] + 0.5, agent[1] + 0.5), goal
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_coarse_field_keeps_reachability_stop_and_distance(seed):
+    """The coarse field (forced on every crop) against the fine one: the same reachable
+    flag, the same STOP decisions with the exact distance near the goal, and a distance
+    within a few percent farther away."""
+    used = 0
+    for world, explored, fine, coarse, rc, goal in fine_and_coarse_trials(seed, 100 + seed, 12):
         a = fine.plan(world, explored, goal, rc, 0.0)
         b = coarse.plan(world, explored, goal, rc, 0.0)
         used += bool(coarse._cached["coarse"])
@@ -454,6 +461,25 @@ def test_coarse_field_keeps_reachability_stop_and_distance(seed):
         else:
             assert b.distance_m == pytest.approx(a.distance_m, rel=0.1, abs=0.15)
     assert used >= 3  # the test exercises the coarse field
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_exact_plan_is_the_fine_field_and_never_reuses_a_coarse_one(seed):
+    """plan(exact=True), for object goals, on a planner that goes coarse on every crop: the
+    fine planner's distance, short-term goal and action, and never a coarse field, neither
+    computed nor reused from a non-exact plan of the same goal."""
+    went_coarse = 0
+    for world, explored, fine, coarse, rc, goal in fine_and_coarse_trials(seed, 200 + seed, 10):
+        b = coarse.plan(world, explored, goal, rc, 0.0)  # may go coarse, and is cached
+        went_coarse += bool(coarse._cached["coarse"])
+        a = fine.plan(world, explored, goal, rc, 0.0)
+        e = coarse.plan(world, explored, goal, rc, 0.0, exact=True)
+        assert not coarse._cached["coarse"]
+        assert e.reachable == a.reachable == b.reachable
+        if a.reachable:
+            assert e.distance_m == pytest.approx(a.distance_m, abs=1e-5)
+            assert (e.action, e.short_term_goal_rc) == (a.action, a.short_term_goal_rc)
+    assert went_coarse >= 2  # the non-exact plans did go coarse
 
 
 @pytest.mark.parametrize("seed", range(4))

@@ -1,12 +1,15 @@
 """navigator/targets.py on hand-made arrays: votes (interior rule, once per frame and
-cell), trust, the size filter. The goal region is tested on mapped scenes in
+cell), trust, the size filter, the straight-line distance to a mask. The goal region is tested on mapped scenes in
 tests/test_goal_region.py."""
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from navigator.targets import add_votes, big_pieces, trusted_cells
+import numpy as np
+import pytest
+
+from navigator.targets import add_votes, big_pieces, nearest_cell_m, trusted_cells
 
 
 def test_add_votes_counts_interior_pixels_once_per_cell():
@@ -45,3 +48,12 @@ def test_big_pieces_keeps_pieces_of_min_cells():
     assert big_pieces(m, 2).sum() == 6
     assert not big_pieces(m, 7).any()  # fewer cells in all than the minimum
     assert not big_pieces(m, 5).any()
+
+
+def test_nearest_cell_m_against_a_hand_computation():
+    mask = np.zeros((20, 30), bool)
+    mask[5, 7] = mask[12, 20] = True
+    # from (10.5, 16.5): centres (5.5, 7.5) at hypot(5, 9), (12.5, 20.5) at hypot(2, 4)
+    assert nearest_cell_m(mask, (10.5, 16.5), 0.05) == pytest.approx(0.05 * math.hypot(2, 4))
+    assert nearest_cell_m(mask, (12.5, 20.5), 0.05) == 0.0
+    assert nearest_cell_m(np.zeros_like(mask), (1.0, 1.0), 0.05) == math.inf
