@@ -54,7 +54,7 @@ from navigator.observation import parse_observation
 from navigator.planner import FMMPlanner, PlannerConfig
 from navigator.stall import StallConfig, StallMonitor
 from navigator.strategies import select_goal
-from navigator.targets import add_votes, big_pieces, nearest_cell_m, support_region, trusted_cells
+from navigator.targets import add_votes, big_pieces, nearest_cell_m, plurality, support_region, trusted_cells
 
 NAV_STRATEGIES = ("pp", "cf", "def", "oracle", "random", "frontier")
 _MODEL_STRATEGIES = ("pp", "cf", "def", "oracle")
@@ -91,6 +91,12 @@ class NavigatorConfig:
     # the depth puts up to a metre away (a couch "seen" on the wall behind it).
     target_min_votes: int = 2
     target_min_vote_fraction: float = 0.25
+    # And, with target_plurality, only where no other category was labelled in more frames
+    # (a bed that the detector called "couch" in 2 of 8 frames and "bed" in 6 is a bed):
+    # unlike a higher share of all frames, misses do not count against a goal. Chosen on
+    # 270 validation episodes (every method alike; success Ours-CF 0.967 -> 0.970,
+    # RandomExp 0.941 -> 0.952, none lost). False: the votes and the share alone.
+    target_plurality: bool = True
     min_target_cells: int = 4
     # A sighting to verify: goal-category cells that one frame labelled (a piece of >=
     # min_target_cells) but that are not trusted yet. Every method alike drives towards it
@@ -307,6 +313,8 @@ class Navigator:
         if not m.any():
             return m
         m &= self.trusted(self.votes[self.goal_channel - 2], self.band_votes)
+        if self.config.target_plurality and m.any():
+            m[m] = plurality(self.votes[:, m], self.goal_channel - 2)
         return big_pieces(m, self.config.min_target_cells)
 
     def sighting_mask(self) -> np.ndarray:

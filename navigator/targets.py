@@ -85,3 +85,10 @@ def nearest_cell_m(mask: np.ndarray, rc, cell_size_m: float) -> float:
         return math.inf
     d = cells + 0.5 - np.asarray(rc, float)
     return float(np.sqrt((d * d).sum(1).min()) * cell_size_m)
+
+
+def plurality(votes: np.ndarray, k: int) -> np.ndarray:
+    """bool (N,): whether category k has at least as many votes as every other category,
+    for `votes` (categories, N) of N cells."""
+    others = np.delete(votes, k, axis=0)
+    return votes[k] >= others.max(axis=0)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from datagen.camera import Pose
-from datagen.categories import target_index
+from datagen.categories import semantic_index, target_index
 from datagen.geodesic import target_distance_maps
 from datagen.simulator import SimConfig, Simulator
 from datagen.topdown import compute_topdown
@@ -218,3 +218,25 @@ def test_a_blocked_step_near_the_region_but_not_the_object_goes_on(scene_kit):
 def test_bad_blocked_stop_radius_raises():
     with pytest.raises(ValueError, match="radii"):
         NavigatorConfig(blocked_stop_radius_m=-0.5)
+
+
+@pytest.mark.parametrize("plural", [False, True])
+def test_target_plurality_drops_cells_another_category_won(scene_kit, plural):
+    """The tv seen in two frames is the target; when another category (as a detector's
+    confusion would) has more votes on part of its cells, target_plurality drops that part
+    and keeps the rest; without it every trusted cell stays."""
+    scene, td, _ = tv_room(scene_kit())
+    nav = Navigator(replace(NavigatorConfig(strategy="random"), target_plurality=plural))
+    look(scene, td, nav, [START, Pose(0.0, 0.2, 90.0)])
+    before = nav.target_mask()
+    assert before.sum() >= 2 * nav.config.min_target_cells
+    cells = np.argwhere(before)
+    won = np.zeros_like(before)
+    won[tuple(cells[: len(cells) // 2].T)] = True  # half the tv's cells
+    tv = nav.votes[target_index("tv")]
+    nav.votes[semantic_index("refrigerator")] = np.where(won, tv + 1, 0)  # one frame more than the tv there
+    after = nav.target_mask()
+    if plural:
+        assert not (after & won).any() and (after == (before & ~won)).all()
+    else:
+        assert (after == before).all()

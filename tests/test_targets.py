@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from navigator.targets import add_votes, big_pieces, nearest_cell_m, trusted_cells
+from navigator.targets import add_votes, big_pieces, nearest_cell_m, plurality, trusted_cells
 
 
 def test_add_votes_counts_interior_pixels_once_per_cell():
@@ -57,3 +57,11 @@ def test_nearest_cell_m_against_a_hand_computation():
     assert nearest_cell_m(mask, (10.5, 16.5), 0.05) == pytest.approx(0.05 * math.hypot(2, 4))
     assert nearest_cell_m(mask, (12.5, 20.5), 0.05) == 0.0
     assert nearest_cell_m(np.zeros_like(mask), (1.0, 1.0), 0.05) == math.inf
+
+
+def test_plurality_keeps_cells_where_no_other_category_has_more_votes():
+    votes = np.zeros((4, 5), np.uint16)  # 4 categories, 5 cells
+    votes[1] = [2, 2, 5, 0, 3]  # the goal category
+    votes[3] = [6, 2, 1, 0, 0]  # e.g. "bed" in 6 frames of the first cell
+    votes[0] = [0, 0, 0, 0, 4]
+    np.testing.assert_array_equal(plurality(votes, 1), [False, True, True, True, False])
