@@ -312,9 +312,11 @@ class Navigator:
         m = self.mapper.global_map[self.goal_channel] & ~self.ignored
         if not m.any():
             return m
-        m &= self.trusted(self.votes[self.goal_channel - 2], self.band_votes)
+        # the votes are read on the mapped cells only (a few hundred of the 480 x 480)
+        k = self.goal_channel - 2
+        m[m] = self.trusted(self.votes[k][m], self.band_votes[m])
         if self.config.target_plurality and m.any():
-            m[m] = plurality(self.votes[:, m], self.goal_channel - 2)
+            m[m] = plurality(self.votes[:, m], k)
         return big_pieces(m, self.config.min_target_cells)
 
     def sighting_mask(self) -> np.ndarray:
@@ -325,8 +327,8 @@ class Navigator:
         m = self.mapper.global_map[self.goal_channel] & ~self.ignored & ~self.checked
         if not m.any():  # the goal category not labelled yet: most steps
             return m
-        v = self.votes[self.goal_channel - 2]
-        m &= (v >= 1) & (self.band_votes <= v.astype(np.int32) + cfg.verify_max_misses) & ~self.trusted(v, self.band_votes)
+        v, band = self.votes[self.goal_channel - 2][m], self.band_votes[m]
+        m[m] = (v >= 1) & (band <= v.astype(np.int32) + cfg.verify_max_misses) & ~self.trusted(v, band)
         return big_pieces(m, cfg.min_target_cells)
 
     def goal_region(self, target: np.ndarray) -> np.ndarray:

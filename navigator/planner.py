@@ -244,9 +244,7 @@ class FMMPlanner:
         self._goal = goal
         cell = self.marks.cell(agent_rc)
         self.marks.visit(cell)
-        cached = self._reusable(obstacle, goal, cell)
-        if cached is not None and exact and cached["coarse"]:
-            cached = None
+        cached = self._reusable(obstacle, goal, cell, exact)
         if cached is None:
             goal_box = None  # inclusive, from the (row-major sorted) flat indices
             if goal.size:
@@ -310,8 +308,9 @@ class FMMPlanner:
         k = c.lookahead_cells + int(math.ceil(c.obstacle_dilation_cells)) + 1
         return obstacle[max(cell[0] - k, 0) : cell[0] + k + 1, max(cell[1] - k, 0) : cell[1] + k + 1]
 
-    def _reusable(self, obstacle: np.ndarray, goal: np.ndarray, cell: tuple[int, int]) -> dict | None:
-        """The cached field, if it is still valid for this step (see replan_every_steps)."""
+    def _reusable(self, obstacle: np.ndarray, goal: np.ndarray, cell: tuple[int, int], exact: bool = False) -> dict | None:
+        """The cached field, if it is still valid for this step (see replan_every_steps);
+        never a coarse one for an `exact` plan."""
         ch = self._cached
         if ch is None or ch["age"] >= self.config.replan_every_steps or ch["collisions"] != self.marks.collisions:
             return None
@@ -333,8 +332,8 @@ class FMMPlanner:
         d = float(ch["field"][cell[0] - r0, cell[1] - c0])
         if not math.isfinite(d):
             return None
-        if ch["coarse"] and d <= self.config.stop_radius_m + FINE_NEAR_GOAL_M:
-            return None  # near the goal: replan on the fine grid
+        if ch["coarse"] and (exact or d <= self.config.stop_radius_m + FINE_NEAR_GOAL_M):
+            return None  # an exact plan, or near the goal: replan on the fine grid
         return ch
 
     def _check(self, obstacle: np.ndarray, explored: np.ndarray) -> None:
