@@ -49,38 +49,38 @@ install: $(STAMP)
 DEMO_HOUSES ?= 40
 demo: $(STAMP)
 	rm -rf data/demo
-	$(PY) -m datagen.draw --split $(SPLIT) --count 2 --target $(TARGET) --out data/demo/figures
-	$(PY) -m datagen.generate --out data/demo/dataset --num-shards $(DEMO_HOUSES) --episodes-per-shard 2 --workers $(WORKERS)
-	$(PY) -m datagen.inspect_store data/demo/dataset --png data/demo/figures/samples.png --target $(TARGET)
-	$(PY) -m model.train fit --config model/configs/demo.yaml
-	$(PY) -m navigator.evaluate --export data/demo/export --out data/demo/eval --houses 4 --episodes-per-house 1 \
+	$(PY) -m datagen.world.draw --split $(SPLIT) --count 2 --target $(TARGET) --out data/demo/figures
+	$(PY) -m datagen.dataset.generate --out data/demo/dataset --num-shards $(DEMO_HOUSES) --episodes-per-shard 2 --workers $(WORKERS)
+	$(PY) -m datagen.dataset.inspect_store data/demo/dataset --png data/demo/figures/samples.png --target $(TARGET)
+	$(PY) -m model.train.cli fit --config model/configs/demo.yaml
+	$(PY) -m navigator.eval.evaluate --export data/demo/export --out data/demo/eval --houses 4 --episodes-per-house 1 \
 		--methods RandomExp FrontierExp Ours-CF Oracle --semantics detector --figures 1 --workers $(WORKERS)
 	@echo "[demo] report: data/demo/eval/report.md  figures: data/demo/figures/ data/demo/eval/figures/"
 
 INDEX ?= 0
 draw: $(STAMP)
-	$(PY) -m datagen.draw --split $(SPLIT) --index $(INDEX) --target $(TARGET) --out $(OUT)
+	$(PY) -m datagen.world.draw --split $(SPLIT) --index $(INDEX) --target $(TARGET) --out $(OUT)
 
 stats: $(STAMP)
-	$(PY) -m datagen.stats --houses 200
+	$(PY) -m datagen.world.stats --houses 200
 
 bench: bench-world bench-data bench-train bench-nav
 
 bench-world: $(STAMP)
-	$(PY) -m datagen.bench_world
+	$(PY) -m datagen.world.bench_world
 
 bench-data: $(STAMP)
-	$(PY) -m datagen.bench_data
+	$(PY) -m datagen.dataset.bench_data
 
 bench-train: $(STAMP)
-	$(PY) -m model.bench_train --store $(DATA_OUT)
+	$(PY) -m model.train.bench_train --store $(DATA_OUT)
 
 bench-nav: $(STAMP)
-	$(PY) -m navigator.bench_nav --export $(EXPORT)
+	$(PY) -m navigator.eval.bench_nav --export $(EXPORT)
 
 TRAIN_ARGS ?=
 train: $(STAMP)
-	$(PY) -m model.train fit --config model/configs/default.yaml $(TRAIN_ARGS)
+	$(PY) -m model.train.cli fit --config model/configs/default.yaml $(TRAIN_ARGS)
 
 # Continued runs: each finds the newest last.ckpt of the run before it (into $$ckpt) or stops
 # and says what to run first; $(1) the run folder under data/runs, $(2) the make target that
@@ -95,20 +95,20 @@ EXTRA_CONFIGS := $(MORE_CONFIGS) --config model/configs/extra.yaml
 train-more: $(STAMP)
 	@$(call newest_last_ckpt,default,train); \
 	echo "[train-more] resuming $$ckpt"; \
-	$(PY) -m model.train fit $(MORE_CONFIGS) --ckpt_path "$$ckpt" $(TRAIN_ARGS)
+	$(PY) -m model.train.cli fit $(MORE_CONFIGS) --ckpt_path "$$ckpt" $(TRAIN_ARGS)
 
 # More data (optional, after train-more): 60,000 samples of train houses 600-1799 (about 25 min)
 # (model/configs/extra.yaml names this path)
 EXTRA_OUT := data/datasets/extra_h600_1799
 data-extra: $(STAMP)
-	$(PY) -m datagen.generate --out $(EXTRA_OUT) --first-house 600 --num-shards 1200 --episodes-per-shard 2 --seed 1 --workers $(WORKERS)
+	$(PY) -m datagen.dataset.generate --out $(EXTRA_OUT) --first-house 600 --num-shards 1200 --episodes-per-shard 2 --seed 1 --workers $(WORKERS)
 
 # A third cosine cycle to 12,000 steps on both stores from train-more's last checkpoint (model/configs/extra.yaml)
 train-extra: $(STAMP)
 	@$(call newest_last_ckpt,long,train-more); \
 	$(need_extra_store); \
 	echo "[train-extra] resuming $$ckpt"; \
-	$(PY) -m model.train fit $(EXTRA_CONFIGS) --ckpt_path "$$ckpt" $(TRAIN_ARGS)
+	$(PY) -m model.train.cli fit $(EXTRA_CONFIGS) --ckpt_path "$$ckpt" $(TRAIN_ARGS)
 
 # The wider view (model/configs/context.yaml): a fresh run of the network with context blocks,
 # its other weights from train-extra's last checkpoint; exported to data/exports/context
@@ -116,7 +116,7 @@ train-context: $(STAMP)
 	@$(call newest_last_ckpt,extra,train-extra); \
 	$(need_extra_store); \
 	echo "[train-context] initialising from $$ckpt"; \
-	$(PY) -m model.train fit $(EXTRA_CONFIGS) --config model/configs/context.yaml --model.init_from "$$ckpt" $(TRAIN_ARGS)
+	$(PY) -m model.train.cli fit $(EXTRA_CONFIGS) --config model/configs/context.yaml --model.init_from "$$ckpt" $(TRAIN_ARGS)
 
 # The loss on what the navigator asks (model/configs/unseen.yaml): the pairs whose target is
 # not on the map yet, fine-tuned from train-context's last checkpoint; exported to data/exports/unseen
@@ -124,29 +124,29 @@ train-unseen: $(STAMP)
 	@$(call newest_last_ckpt,context,train-context); \
 	$(need_extra_store); \
 	echo "[train-unseen] initialising from $$ckpt"; \
-	$(PY) -m model.train fit $(EXTRA_CONFIGS) --config model/configs/context.yaml --config model/configs/unseen.yaml --model.init_from "$$ckpt" $(TRAIN_ARGS)
+	$(PY) -m model.train.cli fit $(EXTRA_CONFIGS) --config model/configs/context.yaml --config model/configs/unseen.yaml --model.init_from "$$ckpt" $(TRAIN_ARGS)
 
 ABLATE_ARGS ?=
 ablate: $(STAMP)
-	$(PY) -m model.ablate --config model/configs/default.yaml --out data/ablate $(ABLATE_ARGS)
+	$(PY) -m model.train.ablate --config model/configs/default.yaml --out data/ablate $(ABLATE_ARGS)
 
 EXPORT   ?= data/exports/default
 EVAL_ARGS ?=
 eval: $(STAMP)
-	$(PY) -m navigator.evaluate --export $(EXPORT) --out data/eval/default --workers $(WORKERS) $(EVAL_ARGS)
+	$(PY) -m navigator.eval.evaluate --export $(EXPORT) --out data/eval/default --workers $(WORKERS) $(EVAL_ARGS)
 
 eval-ablation: $(STAMP)
-	$(PY) -m navigator.evaluate --export $(EXPORT) --out data/eval/ablation --workers $(WORKERS) \
+	$(PY) -m navigator.eval.evaluate --export $(EXPORT) --out data/eval/ablation --workers $(WORKERS) \
 		--methods Ours-CF --semantics detector --figures 0 --ablation $(wildcard data/ablate/*/export) $(EVAL_ARGS)
 
 data: $(STAMP)
-	$(PY) -m datagen.generate --out $(DATA_OUT) --workers $(WORKERS)
+	$(PY) -m datagen.dataset.generate --out $(DATA_OUT) --workers $(WORKERS)
 
 data-paper: $(STAMP)
-	$(PY) -m datagen.generate --config datagen/configs/paper.json --out data/datasets/paper --workers $(WORKERS)
+	$(PY) -m datagen.dataset.generate --config datagen/configs/paper.json --out data/datasets/paper --workers $(WORKERS)
 
 inspect: $(STAMP)
-	$(PY) -m datagen.inspect_store $(DATA_OUT) --png data/figures/samples_$(notdir $(DATA_OUT)).png
+	$(PY) -m datagen.dataset.inspect_store $(DATA_OUT) --png data/figures/samples_$(notdir $(DATA_OUT)).png
 
 test: $(STAMP)
 	$(PY) -m pytest -q -n 2 $(PYTEST_ARGS)

@@ -1,18 +1,16 @@
-"""The world and the data it yields: scenes, houses, scans, ground truth, simulator, datasets.
+"""The bottom layer: the world, the exploration that data generation runs, and the dataset.
 
-World (import nothing of `navigator` or `model`): the category tables (`categories`), the
-`Scene` type shared by procedural houses and imported scans (`scene`), the procedural
-house generator (`layout`, `furniture`, `placement`, `furnish`, `houses`), the scan
-importers (`scans`, `scans_mp3d`, `scans_sidecar`, `scan_scenes`), top-down rasterisation
-(`topdown`), geodesic ground truth (`geodesic`), distance bins (`bins`), the camera model
-(`camera`), ray casting (`raycast`), the simulator and its detector (`simulator`,
-`detector`), figures (`draw`), statistics (`stats`) and the world benchmark
-(`bench_world`).
+- `datagen.spec`: the numbers of DESIGN.md section 2 (map, camera, agent, categories,
+  partition) in one frozen dataclass that every layer reads, and the one comparison of a
+  recorded spec with the running one.
+- `datagen.world`: scenes (procedural houses and imported scans), top-down ground truth,
+  geodesic distance and its bins, the camera, the ray-cast simulator and its detector.
+- `datagen.explore`: the SemExp-style agent machinery the world is explored with: actions,
+  the semantic mapper, the frontier and B_exp, the Fast Marching planner, RandomExp and
+  FrontierExp.
+- `datagen.dataset`: the Zarr store format, data generation, inspection, its benchmark.
 
-Datasets: the Zarr store format (`store`, world-only) and the data-generation driver
-(`generate`, `inspect_store`, `bench_data`), which runs the agent's mapper and exploration
-policies from `navigator` in the world, as DESIGN.md's data flow has it.
-
-May import: numpy, scipy, trimesh, embreex, scikit-fmm, opencv, zarr, matplotlib, tqdm
-(and ray, optionally). Never `model`.
+May import: numpy, scipy, trimesh, embreex, scikit-fmm, opencv, zarr, matplotlib, tqdm,
+jsonargparse (and ray, optionally). Never `model` or `navigator` (the import-linter
+contract in pyproject.toml refuses it).
 """

@@ -1,14 +1,15 @@
-"""The distance-prediction model: network, labels and loss, data pipeline, training, export.
+"""The middle layer: the distance-prediction network, its export, and its training.
 
-Lives here: the ResBlock UNet as a plain `nn.Module` (`network`), bins from the stored
-continuous distance and the frontier-masked weighted cross-entropy / masked regression
-losses and metrics (`losses`), shard-aware reading of dataset stores (`dataset`), the
-LightningDataModule (`datamodule`), the LightningModule (`module`), the LightningCLI entry
-point (`train`), the safetensors export and its loader (`export`), the ablation runner
-(`ablate`) and the training benchmark (`bench_train`).
+- `model.network`: the ResBlock UNet as a plain `nn.Module`.
+- `model.losses`: bins from the stored distance, the frontier-masked weighted
+  cross-entropy and masked regression losses, table I's metrics.
+- `model.export`: the safetensors export folder and its loader (no Lightning, no pickle).
+- `model.train`: everything that trains: the shard-aware dataset (`dataset`), the
+  LightningDataModule (`datamodule`), the LightningModule (`module`), the LightningCLI
+  (`cli`, `python -m model.train fit`), checkpoint export (`export_ckpt`), the ablation
+  runner (`ablate`) and the training benchmark (`bench_train`).
 
-May import: torch, numpy, zarr, safetensors, `datagen` (categories, bins, camera, the
-dataset format) and `navigator.frontier` (the one definition of B_exp, shared by the loss
-mask and the navigator). Only `datamodule`, `module`, `train` and `ablate` import
-Lightning; `network` and `export` do not, so the navigator loads a model without it.
+May import: torch, numpy, zarr, safetensors and `datagen` (spec, bins, the store format,
+the frontier mask). Never `navigator`. Only `model.train` imports Lightning (both rules
+are import-linter contracts in pyproject.toml), so the navigator loads a model without it.
 """

@@ -19,9 +19,9 @@ from pathlib import Path
 import torch
 from safetensors.torch import load_file, save_file
 
-from datagen.bins import validate_partition
-from datagen.camera import CameraConfig
-from datagen.categories import MAP_CHANNELS, TARGET_CATEGORIES
+from datagen.world.bins import validate_partition
+from datagen.world.camera import CameraConfig
+from datagen.world.categories import MAP_CHANNELS, TARGET_CATEGORIES
 from model.network import DistanceUNet, UNetConfig
 
 EXPORT_FORMAT = "distnav-export"

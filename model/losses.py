@@ -20,11 +20,11 @@ from collections.abc import Sequence
 import torch
 import torch.nn.functional as F
 
-from datagen.bins import class_weights, validate_partition
+from datagen.world.bins import class_weights, validate_partition
 
 
 def bins_from_distance(distance_m: torch.Tensor, partition_m: Sequence[float]) -> torch.Tensor:
-    """int64 bin index per cell; +inf falls in the last bin (same rule as datagen.bins)."""
+    """int64 bin index per cell; +inf falls in the last bin (same rule as datagen.world.bins)."""
     edges = torch.tensor(validate_partition(partition_m)[:-1], dtype=distance_m.dtype, device=distance_m.device)
     return torch.bucketize(distance_m, edges, right=True)
 

@@ -17,7 +17,7 @@ the field to 309 cells: a cell near the map's centre sees the whole 240-cell map
 cell 150 x 150 cells (7.5 m) of it; for 18 % more arithmetic (5.9 against
 5.0 GFLOP per map) and twice the parameters (1.01 M against 0.52 M at width 16). Each
 block's last BatchNorm starts at zero, so a network with context blocks added to trained
-weights computes at first exactly what those weights did (fine-tuning, model/module.py
+weights computes at first exactly what those weights did (fine-tuning, model/train/module.py
 `init_from`). () is the plain UNet of DESIGN.md (every export before the option).
 """
 

@@ -1,16 +1,13 @@
-"""The agent: semantic mapping, exploration frontier, Fast Marching planner, policies.
+"""The top layer: the agent that consumes an export, and its evaluation.
 
-Lives here: the SemExp-style mapper (`mapper`: depth + semantics + pose -> the 17-channel
-map), the frontier and B_exp masks (`frontier`), the FMM planner (`planner`,
-`planner_fields`, `planner_state`), the RandomExp and FrontierExp baselines
-(`exploration`), the distance sources (`distance`: an export, or the ground truth for the
-Oracle), the door classifier (`doors`), the PP / CF / DEF goal selection (`strategies`),
-the Navigator itself (`agent`), and the evaluator: episode lists (`episodes`), the episode
-loop and the methods (`runner`), the suite driver and command line (`evaluate`), the
-statistics and tables (`report`), per-episode figures and MP4 (`figures`) and the latency
-benchmark (`bench_nav`).
+- `navigator.agent`: the thin agent: observations, distance sources (an export), door
+  classifiers, goal selection (PP / CF / DEF), goal voting, the stall fallback and the
+  `Navigator` itself (`reset(goal)` / `act(observation)` plus one per-step record).
+- `navigator.eval`: ObjectNav episodes, the oracles that read world ground truth, the
+  runner (the episode loop), metrics (success, SPL, table I), the suite driver, the
+  report, figures and the latency benchmark.
+- `navigator.cli`: the `distnav` command, one subcommand per user job.
 
-May import: numpy, scipy, opencv, scikit-fmm, torch (inference only), `datagen` (the world
-and its simulator, for the evaluator), and the Lightning-free parts of `model` (network,
-export loader). Never imports Lightning.
+May import: `datagen`, the Lightning-free parts of `model` (network, export); the CLI
+dispatches to every stage. Never imports Lightning outside `navigator.cli`'s dispatch.
 """

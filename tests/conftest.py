@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from datagen.categories import LABEL_FLOOR, LABEL_OTHER, LABEL_WALL, semantic_index
-from datagen.geometry import MeshBuilder, rotation_z
-from datagen.scene import Door, Room, Scene, SceneObject
+from datagen.world.categories import LABEL_FLOOR, LABEL_OTHER, LABEL_WALL, semantic_index
+from datagen.world.geometry import MeshBuilder, rotation_z
+from datagen.world.scene import Door, Room, Scene, SceneObject
 
 
 class SceneKit:
@@ -73,7 +73,7 @@ def tiny_model_store(tmp_path_factory):
     worker): 4 houses, one shard each, 2 samples per shard. Four, not three, so that a
     half/half house split still gives every rank of a 2-process DDP run a train and a
     validation shard."""
-    from datagen.generate import DataGenConfig, run
+    from datagen.dataset.generate import DataGenConfig, run
 
     out = tmp_path_factory.mktemp("model_data") / "tiny.zarr"
     cfg = DataGenConfig(num_shards=4, episodes_per_shard=1, steps_per_episode=16, sample_every_steps=8)

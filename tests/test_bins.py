@@ -1,4 +1,4 @@
-"""Distance bins (datagen/bins.py): edges, partitions, weights, midpoints."""
+"""Distance bins (datagen/world/bins.py): edges, partitions, weights, midpoints."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from datagen.bins import (
+from datagen.world.bins import (
     DEFAULT_PARTITION_M, PAPER_PARTITIONS_M, bin_midpoints_m, class_weights, distance_to_bins, validate_partition,
 )
 

@@ -15,12 +15,12 @@ import numpy as np
 import pytest
 import zarr
 
-from datagen.generate import DataGenConfig, generate_shard, ground_truth, run
-from datagen.geodesic import findable_distance_maps, findable_ids, target_distance_maps
-from datagen.houses import generate_house_with_topdown, house_seed
-from datagen.inspect_store import bin_histograms, complete_indices, describe, sample_grid_png
-from datagen.store import FORMAT_VERSION, HouseGTCache, crop_gt, open_store, unpack_maps
-from navigator.mapper import MapperConfig
+from datagen.dataset.generate import DataGenConfig, generate_shard, ground_truth, run
+from datagen.world.geodesic import findable_distance_maps, findable_ids, target_distance_maps
+from datagen.world.houses import generate_house_with_topdown, house_seed
+from datagen.dataset.inspect_store import bin_histograms, complete_indices, describe, sample_grid_png
+from datagen.dataset.store import FORMAT_VERSION, HouseGTCache, crop_gt, open_store, unpack_maps
+from datagen.explore.mapper import MapperConfig
 
 TARGET_INDEX = {"chair": 0, "couch": 1, "potted plant": 2, "bed": 3, "toilet": 4, "tv": 5}
 
@@ -129,7 +129,7 @@ def test_killed_run_resumes_to_every_sample_exactly_once(tiny_store, tmp_path):
     result equals an uninterrupted run bit for bit (no torn shard, no sample twice)."""
     out = tmp_path / "killed.zarr"
     cfg = dataclasses.replace(TINY, num_shards=3)
-    args = [sys.executable, "-m", "datagen.generate", "--out", str(out), "--workers", "1"]
+    args = [sys.executable, "-m", "datagen.dataset.generate", "--out", str(out), "--workers", "1"]
     for k, v in dataclasses.asdict(cfg).items():
         args += [f"--{k.replace('_', '-')}", str(v)]
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=Path(__file__).parents[1])
@@ -280,7 +280,7 @@ def test_ground_truth_measures_to_the_findable_instances(scene_kit):
     its semantic band): the counter plant is no target, the floor plant is; the tv hung
     above the band leaves no tv at all. Checked against the plain ground truth of the same
     room without them; gt_targets="all" keeps every instance."""
-    from datagen.topdown import compute_topdown
+    from datagen.world.topdown import compute_topdown
 
     scene = _counter_room(scene_kit())
     td = compute_topdown(scene)
@@ -296,7 +296,7 @@ def test_ground_truth_measures_to_the_findable_instances(scene_kit):
     np.testing.assert_array_equal(every, target_distance_maps(scene, td))
     assert np.isfinite(every[tv]).any() and (every[p] < got[p] - 1.0).any()  # the counter plant is nearer
     # the band follows the mapper: a camera raised to 1.5 m sees the counter plant and the tv
-    from datagen.camera import CameraConfig
+    from datagen.world.camera import CameraConfig
 
     tall_cam = MapperConfig(camera=CameraConfig(height_m=1.5))
     np.testing.assert_array_equal(ground_truth(DataGenConfig(), scene, td, tall_cam), every)

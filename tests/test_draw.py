@@ -5,10 +5,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from datagen.draw import main as draw_main
-from datagen.draw import semantic_rgb
-from datagen.categories import CATEGORY_COLORS_RGB, semantic_index
-from datagen.houses import generate_house_with_topdown
+from datagen.world.draw import main as draw_main
+from datagen.world.draw import semantic_rgb
+from datagen.world.categories import CATEGORY_COLORS_RGB, semantic_index
+from datagen.world.houses import generate_house_with_topdown
 
 
 def test_draw_command_writes_png(tmp_path, capsys):

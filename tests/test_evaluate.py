@@ -1,5 +1,5 @@
-"""The evaluation suite: episode lists (navigator/episodes.py) and `make eval` end to end
-(navigator/evaluate.py) on one test house with a tiny untrained export."""
+"""The evaluation suite: episode lists (navigator/eval/episodes.py) and `make eval` end to end
+(navigator/eval/evaluate.py) on one test house with a tiny untrained export."""
 
 from __future__ import annotations
 
@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from datagen.categories import TARGET_CATEGORIES, target_index
-from datagen.geodesic import target_distance_maps
-from datagen.houses import SPLIT_SEEDS, house_seed
-from datagen.topdown import compute_topdown
-from navigator.episodes import (
+from datagen.world.categories import TARGET_CATEGORIES, target_index
+from datagen.world.geodesic import target_distance_maps
+from datagen.world.houses import SPLIT_SEEDS, house_seed
+from datagen.world.topdown import compute_topdown
+from navigator.eval.episodes import (
     EpisodeSpec,
     SuiteConfig,
     findable,
@@ -26,8 +26,8 @@ from navigator.episodes import (
     make_episodes,
     save_episodes,
 )
-from navigator.evaluate import evaluate, main
-from navigator.runner import METHODS, EvalConfig
+from navigator.eval.evaluate import evaluate, main
+from navigator.eval.runner import METHODS, EvalConfig
 
 PARTITION = (1.0, 2.0, 4.0, 8.0, math.inf)
 
@@ -183,9 +183,9 @@ def test_suite_config_validation():
 def test_a_navigator_band_other_than_the_suites_is_refused():
     """Findable goals assume the default semantic band: a navigator whose camera sits at
     1.2 m would be scored on episodes picked for another map."""
-    from datagen.camera import CameraConfig
-    from navigator.agent import NavigatorConfig
-    from navigator.mapper import MapperConfig
+    from datagen.world.camera import CameraConfig
+    from navigator.agent.navigator import NavigatorConfig
+    from datagen.explore.mapper import MapperConfig
 
     nav = NavigatorConfig(mapper=MapperConfig(camera=CameraConfig(height_m=1.2)))
     with pytest.raises(ValueError, match=r"0\.25\.\.1\.21 m.*0\.25\.\.0\.89 m"):
@@ -194,7 +194,7 @@ def test_a_navigator_band_other_than_the_suites_is_refused():
 
 
 def test_the_report_compares_ours_with_the_baselines_and_the_oracle_with_random():
-    from navigator.evaluate import comparisons
+    from navigator.eval.evaluate import comparisons
 
     every = comparisons(tuple(METHODS), ("detector", "gt"))
     assert every[:5] == [
@@ -320,10 +320,10 @@ def test_the_oracle_is_not_lured_to_a_goal_no_map_can_show(scene_kit):
     run_house gives it, and what the model is trained on) walks to the floor plant and
     stops there; on the distance to every plant it first walks to the counter, where the
     plant never appears on its map, and its path is longer."""
-    from datagen.simulator import SimConfig, Simulator
-    from navigator.agent import Navigator, NavigatorConfig
-    from navigator.distance import OracleDistance
-    from navigator.runner import run_episode
+    from datagen.world.simulator import SimConfig, Simulator
+    from navigator.agent.navigator import Navigator, NavigatorConfig
+    from navigator.eval.oracles import OracleDistance
+    from navigator.eval.runner import run_episode
 
     kit = scene_kit()
     kit.floor(-5.0, -0.8, 5.0, 0.8)

@@ -1,4 +1,4 @@
-"""Exploration baselines (navigator/exploration.py): RandomExp and FrontierExp.
+"""Exploration baselines (datagen/explore/exploration.py): RandomExp and FrontierExp.
 
 A kinematic point agent (the same rules as in test_planner.py) with a "mapper" that
 reveals every cell within a radius of the agent as explored, with the world's obstacles
@@ -13,9 +13,9 @@ import cv2
 import numpy as np
 import pytest
 
-from datagen.topdown import disk_kernel
-from navigator.actions import MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT
-from navigator.exploration import (
+from datagen.world.topdown import disk_kernel
+from datagen.explore.actions import MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT
+from datagen.explore.exploration import (
     CLOCKWISE_CORNERS,
     ExplorationObs,
     FrontierExp,
@@ -23,8 +23,8 @@ from navigator.exploration import (
     RandomExp,
     RandomExpConfig,
 )
-from navigator.frontier import frontier_mask
-from navigator.planner import PlannerConfig
+from datagen.explore.frontier import frontier_mask
+from datagen.explore.planner import PlannerConfig
 
 RADIUS_CELLS = 0.18 / 0.05 + 0.5
 

@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from datagen.categories import CATEGORY_COLORS_RGB, MAP_CHANNELS
-from navigator.figures import (
+from datagen.world.categories import CATEGORY_COLORS_RGB, MAP_CHANNELS
+from navigator.eval.figures import (
     AGENT_COLOR,
     FAR_COLOR,
     OBSTACLE_COLOR,

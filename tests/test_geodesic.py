@@ -1,4 +1,4 @@
-"""Geodesic ground truth (datagen/geodesic.py) against an independent shortest-path search.
+"""Geodesic ground truth (datagen/world/geodesic.py) against an independent shortest-path search.
 
 The reference is a Dijkstra over 8-neighbour moves (steps of 1 and sqrt(2) cells) over the
 same domain from the same source cells. It and the FMM differ in three known ways, and the
@@ -22,10 +22,10 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from datagen.categories import LABEL_WALL, NUM_SEMANTIC, TARGET_CATEGORIES, target_index
-from datagen.geodesic import corner_bridges, distance_map, fmm_distance, is_reachable, relax_into, target_distance_maps, target_sources
-from datagen.houses import generate_house_with_topdown
-from datagen.topdown import GridSpec, TopDownConfig, TopDownMaps, compute_topdown, object_footprint, traversable_from
+from datagen.world.categories import LABEL_WALL, NUM_SEMANTIC, TARGET_CATEGORIES, target_index
+from datagen.world.geodesic import corner_bridges, distance_map, fmm_distance, is_reachable, relax_into, target_distance_maps, target_sources
+from datagen.world.houses import generate_house_with_topdown
+from datagen.world.topdown import GridSpec, TopDownConfig, TopDownMaps, compute_topdown, object_footprint, traversable_from
 
 C = 0.05
 CFG = TopDownConfig()

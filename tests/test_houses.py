@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from datagen.categories import LABEL_NAMES, TARGET_CATEGORIES, semantic_index
-from datagen.furniture import KINDS, surface_heights_m
-from datagen.geodesic import distance_map, target_sources
-from datagen.houses import SPLIT_SEEDS, HouseConfig, generate_house, generate_house_with_topdown, house, house_seed, split_of_seed
-from datagen.layout import PlanConfig
-from datagen.stats import cooccurrence_stats
+from datagen.world.categories import LABEL_NAMES, TARGET_CATEGORIES, semantic_index
+from datagen.world.furniture import KINDS, surface_heights_m
+from datagen.world.geodesic import distance_map, target_sources
+from datagen.world.houses import SPLIT_SEEDS, HouseConfig, generate_house, generate_house_with_topdown, house, house_seed, split_of_seed
+from datagen.world.layout import PlanConfig
+from datagen.world.stats import cooccurrence_stats
 
 N_STATS_HOUSES = 60  # `make stats` measures 200; 60 keeps the bounds meaningful and the test fast
 
@@ -152,7 +152,7 @@ def test_adjacency_lift_against_a_hand_count():
     kitchen-bedroom = 1 / (4 * 3/8 * 3/8 * 2) = 0.889, bedroom-bedroom = 1 / (4 * 3/8 * 3/8) = 1.778."""
     from types import SimpleNamespace as NS
 
-    from datagen.stats import adjacency_lift
+    from datagen.world.stats import adjacency_lift
 
     def toy(types, joins):
         rooms = [NS(room_id=i, room_type=t) for i, t in enumerate(types)]
@@ -174,7 +174,7 @@ def test_adjacency_lift_against_a_hand_count():
 
 @pytest.mark.parametrize("seed", range(6))
 def test_zoned_order_keeps_the_rooms_and_groups_them_by_zone(seed):
-    from datagen.layout import PUBLIC_ROOMS, room_programme, zoned_order
+    from datagen.world.layout import PUBLIC_ROOMS, room_programme, zoned_order
 
     rng = np.random.default_rng(seed)
     types = room_programme(int(rng.integers(4, 11)), False, rng)
@@ -194,9 +194,9 @@ def test_zoned_plans_join_the_public_rooms_and_keep_bedrooms_from_the_kitchen():
     """The zoning option (the default world has none: rooms in random order) measured on
     60 houses: kitchens, dining and living rooms joined far more often than chance,
     bedrooms and kitchens less; without it the lifts stay near 1 (make stats, README)."""
-    from datagen.houses import HouseConfig
-    from datagen.layout import PlanConfig
-    from datagen.stats import adjacency_lift
+    from datagen.world.houses import HouseConfig
+    from datagen.world.layout import PlanConfig
+    from datagen.world.stats import adjacency_lift
 
     zoned = adjacency_lift([generate_house(house_seed("train", i), HouseConfig(plan=PlanConfig(zoning=1.0)))
                             for i in range(N_STATS_HOUSES)])
@@ -209,7 +209,7 @@ def test_zoned_plans_join_the_public_rooms_and_keep_bedrooms_from_the_kitchen():
 
 @pytest.mark.parametrize("bad", [-0.1, 1.5])
 def test_zoning_must_be_a_probability(bad):
-    from datagen.layout import PlanConfig
+    from datagen.world.layout import PlanConfig
 
     with pytest.raises(ValueError, match="zoning"):
         PlanConfig(zoning=bad)

@@ -1,4 +1,4 @@
-"""The semantic mapper (navigator/mapper.py): depth + semantics + pose -> 17-channel map.
+"""The semantic mapper (datagen/explore/mapper.py): depth + semantics + pose -> 17-channel map.
 
 Hand-built scenes (the `scene_kit` fixture) check that a box lands in the right cells;
 procedural houses check the map against the top-down ground truth after a scripted walk;
@@ -15,17 +15,17 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from datagen.camera import Pose, depth_to_points
-from datagen.categories import (
+from datagen.world.camera import Pose, depth_to_points
+from datagen.world.categories import (
     NUM_MAP_CHANNELS,
     NUM_SEMANTIC,
     SEMANTIC_CATEGORIES,
     semantic_index,
 )
-from datagen.houses import generate_house_with_topdown
-from datagen.simulator import MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, SimConfig, Simulator
-from datagen.topdown import compute_topdown, face_triangles, rasterize_triangles
-from navigator.mapper import EXPLORED, OBSTACLE, MapperConfig, SemanticMapper
+from datagen.world.houses import generate_house_with_topdown
+from datagen.world.simulator import MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, SimConfig, Simulator
+from datagen.world.topdown import compute_topdown, face_triangles, rasterize_triangles
+from datagen.explore.mapper import EXPLORED, OBSTACLE, MapperConfig, SemanticMapper
 
 C = 0.05  # cell size (m)
 N_GLOBAL, N_LOCAL = 480, 240

@@ -16,19 +16,19 @@ import torch
 import torch.nn.functional as F
 from torch.utils.data import DataLoader
 
-import model.dataset as dataset_mod
-from datagen.bins import DEFAULT_PARTITION_M, PAPER_PARTITIONS_M, class_weights, distance_to_bins
-from datagen.categories import MAP_CHANNELS, TARGET_CATEGORIES
-from datagen.store import HouseGTCache, StoreLayout, create_store, open_store, unpack_maps
-from model.datamodule import DistanceDataModule
-from model.dataset import ShardSamples, list_shards, split_by_house
+import model.train.dataset as dataset_mod
+from datagen.world.bins import DEFAULT_PARTITION_M, PAPER_PARTITIONS_M, class_weights, distance_to_bins
+from datagen.world.categories import MAP_CHANNELS, TARGET_CATEGORIES
+from datagen.dataset.store import HouseGTCache, StoreLayout, create_store, open_store, unpack_maps
+from model.train.datamodule import DistanceDataModule
+from model.train.dataset import ShardSamples, list_shards, split_by_house
 from model.export import EXPORT_VERSION, ExportConfig, load_export, save_export
 from model.losses import (
     bin_weights, bins_from_distance, confusion, confusion_metrics, masked_mean, regression_loss, weighted_ce_loss,
 )
-from model.module import init_weights
+from model.train.module import init_weights
 from model.network import DistanceUNet, ResBlock, UNetConfig
-from navigator.frontier import near_frontier_mask
+from datagen.explore.frontier import near_frontier_mask
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -194,7 +194,7 @@ def test_init_weights_from_a_checkpoint_and_its_errors(tmp_path):
 
 def test_a_model_refuses_an_init_from_source_of_another_partition(tmp_path):
     """Same head shape (5 bins), other edges: the weights would load and mean other bins."""
-    from model.module import DistanceModel
+    from model.train.module import DistanceModel
 
     source = export_of(random_net(UNetConfig(width=4)), tmp_path / "default_bins")
     ok = DistanceModel(width=4, context_dilations=[2], init_from=str(source))

@@ -1,6 +1,6 @@
-"""The navigator (navigator/agent.py) and what it is made of: goal selection
-(navigator/strategies.py), distance sources (navigator/distance.py), the oracle door
-classifier (navigator/doors.py), and one ObjectNav episode (navigator/runner.run_episode).
+"""The navigator (navigator/agent/navigator.py) and what it is made of: goal selection
+(navigator/agent/strategies.py), distance sources (navigator/agent/distance.py), the oracle door
+classifier (navigator/agent/doors.py), and one ObjectNav episode (navigator/runner.run_episode).
 
 Selection is tested on hand-built arrays; the navigator end to end in the first procedural
 test house with ground-truth semantics; the model distance with a tiny untrained export.
@@ -17,16 +17,16 @@ import cv2
 import numpy as np
 import pytest
 
-from datagen.bins import bin_midpoints_m
-from datagen.camera import CameraConfig, Pose
-from datagen.categories import (
+from datagen.world.bins import bin_midpoints_m
+from datagen.world.camera import CameraConfig, Pose
+from datagen.world.categories import (
     MAP_CHANNELS,
     NUM_SEMANTIC,
     TARGET_CATEGORIES,
     target_index,
 )
-from datagen.houses import house_seed
-from datagen.simulator import (
+from datagen.world.houses import house_seed
+from datagen.world.simulator import (
     MOVE_FORWARD,
     STOP,
     TURN_LEFT,
@@ -34,15 +34,15 @@ from datagen.simulator import (
     SimConfig,
     Simulator,
 )
-from datagen.topdown import GridSpec
-from navigator.agent import Navigator, NavigatorConfig
-from navigator.observation import parse_observation
-from navigator.distance import ModelDistance, OracleDistance, Prediction
-from navigator.doors import OracleDoorClassifier
-from navigator.episodes import SuiteConfig, load_house, make_episodes
-from navigator.mapper import MapperConfig, SemanticMapper
-from navigator.runner import run_episode
-from navigator.strategies import TIE_M, sector_mask, select_goal
+from datagen.world.topdown import GridSpec
+from navigator.agent.navigator import Navigator, NavigatorConfig
+from navigator.agent.observation import parse_observation
+from navigator.agent.distance import ModelDistance, Prediction
+from navigator.eval.oracles import OracleDistance, OracleDoorClassifier
+from navigator.eval.episodes import SuiteConfig, load_house, make_episodes
+from datagen.explore.mapper import MapperConfig, SemanticMapper
+from navigator.eval.runner import run_episode
+from navigator.agent.strategies import TIE_M, sector_mask, select_goal
 
 PARTITION = (1.0, 2.0, 4.0, 8.0, math.inf)
 CAM = CameraConfig()
@@ -477,7 +477,7 @@ def test_oracle_crop_equals_the_gt_under_the_window(house):
 
 
 def test_oracle_far_marks_the_last_bin(house):
-    """navigator/distance.py: "far" marks the last (open) bin; "for the regression model and
+    """navigator/agent/distance.py: "far" marks the last (open) bin; "for the regression model and
     the oracle, cells at or beyond the last finite edge of the default partition (8 m)". A
     perfect model would put those cells in the last bin, and the strategies then explore
     randomly; unreachable cells (inf) are far too."""
@@ -781,9 +781,9 @@ def test_look_around_turns_in_place_first_unless_the_goal_is_seen(house, episode
 
 def test_value_smoothing_reaches_the_goal_choice(house, episodes):
     """With value_smoothing_m the navigator's distance map under the window is the
-    prediction smoothed by navigator.distance.smooth_value (sigma in cells), and without it
+    prediction smoothed by navigator.agent.distance.smooth_value (sigma in cells), and without it
     the prediction itself; the Oracle keeps the true distance either way."""
-    from navigator.distance import smooth_value
+    from navigator.agent.distance import smooth_value
 
     suite, eps = episodes
     short = SuiteConfig(num_houses=1, episodes_per_house=3, max_steps=16)

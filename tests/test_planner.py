@@ -1,4 +1,4 @@
-"""Frontier / B_exp masks and the FMM planner (navigator/frontier.py, navigator/planner.py).
+"""Frontier / B_exp masks and the FMM planner (datagen/explore/frontier.py, datagen/explore/planner.py).
 
 The planner is driven by a kinematic point agent written here: MOVE_FORWARD moves 5 cells
 along the heading if the agent's centre stays clear of the world's obstacles by its
@@ -14,10 +14,10 @@ import cv2
 import numpy as np
 import pytest
 
-from datagen.topdown import disk_kernel
-from navigator.actions import MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT, Action
-from navigator.frontier import frontier_mask, near_frontier_mask
-from navigator.planner import FMMPlanner, PlannerConfig
+from datagen.world.topdown import disk_kernel
+from datagen.explore.actions import MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT, Action
+from datagen.explore.frontier import frontier_mask, near_frontier_mask
+from datagen.explore.planner import FMMPlanner, PlannerConfig
 
 RADIUS_CELLS = 0.18 / 0.05 + 0.5
 
@@ -354,7 +354,7 @@ def test_field_is_reused_until_the_map_changes_within_reach(monkeypatch):
     """replan_every_steps: the FMM field is reused while nothing near the agent changed,
     and recomputed at once when an obstacle appears within a step of it, on a collision,
     or on a new goal."""
-    import navigator.planner_fields as planner_module  # every FMM of the planner runs there
+    import datagen.explore.planner_fields as planner_module  # every FMM of the planner runs there
 
     calls = []
     real = planner_module.fmm_distance
@@ -519,7 +519,7 @@ def test_goal_picked_on_distance_from_agent_is_planned_exactly(monkeypatch):
     """A goal picked on distance_from_agent (FrontierExp) is planned on a small crop
     around it (the distance bounds the field needed): the same distance and short-term
     goal as on the whole crop, for a smaller FMM."""
-    import navigator.planner_fields as planner_module  # every FMM of the planner runs there
+    import datagen.explore.planner_fields as planner_module  # every FMM of the planner runs there
 
     sizes = []
     real = planner_module.fmm_distance
@@ -549,7 +549,7 @@ def test_goal_picked_on_distance_from_agent_is_planned_exactly(monkeypatch):
 
 
 def test_unreachable_goal_costs_no_fmm(monkeypatch):
-    import navigator.planner_fields as planner_module  # every FMM of the planner runs there
+    import datagen.explore.planner_fields as planner_module  # every FMM of the planner runs there
 
     calls = []
     real = planner_module.fmm_distance
@@ -567,7 +567,7 @@ def test_unreachable_goal_costs_no_fmm(monkeypatch):
 def test_replans_when_an_obstacle_appears_where_the_agent_now_is(monkeypatch):
     """The reuse window also follows the agent: after it walked away from where the field
     was computed, an obstacle seen next to it replans at once."""
-    import navigator.planner_fields as planner_module  # every FMM of the planner runs there
+    import datagen.explore.planner_fields as planner_module  # every FMM of the planner runs there
 
     calls = []
     real = planner_module.fmm_distance

@@ -1,4 +1,4 @@
-"""Tests of navigator.report: bootstrap statistics, summaries, paired differences, tables."""
+"""Tests of navigator.eval.report: bootstrap statistics, summaries, paired differences, tables."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from navigator.report import (
+from navigator.eval.report import (
     PAPER_TIMING_MS,
     bin_labels,
     bootstrap_ci,

@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 import trimesh
 
-from datagen.categories import (
+from datagen.world.categories import (
     LABEL_CEILING, LABEL_FLOOR, LABEL_NAMES, LABEL_OTHER, LABEL_WALL, label_index,
 )
-from datagen.scans import (
+from datagen.world.scans import (
     ScanFormatError, ScanImportConfig, load_category_map, load_labelled_mesh, load_matterport,
     load_scan, normalize_category_name,
 )
-from datagen.scene import Scene
+from datagen.world.scene import Scene
 
 # ---------------------------------------------------------------- writers
 

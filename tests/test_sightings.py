@@ -10,9 +10,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from datagen.simulator import SimConfig, Simulator
-from navigator.actions import STOP
-from navigator.agent import Navigator, NavigatorConfig
+from datagen.world.simulator import SimConfig, Simulator
+from datagen.explore.actions import STOP
+from navigator.agent.navigator import Navigator, NavigatorConfig
 from test_goal_region import START, tv_room  # tests/ is on sys.path under pytest
 
 

@@ -1,4 +1,4 @@
-"""The simulator (datagen/simulator.py) and the simulated detector (datagen/detector.py).
+"""The simulator (datagen/world/simulator.py) and the simulated detector (datagen/world/detector.py).
 
 Scenes are hand-built with the `scene_kit` fixture: a floor slab with its top at z = 0,
 walls and boxes whose faces sit off the 5 cm cell lattice (so no rasterised edge is
@@ -13,10 +13,10 @@ import math
 import numpy as np
 import pytest
 
-from datagen.camera import CameraConfig, Pose
-from datagen.categories import NUM_SEMANTIC, SEMANTIC_CATEGORIES, semantic_index
-from datagen.detector import CONFUSIONS, DetectorConfig, SimulatedDetector
-from datagen.simulator import (
+from datagen.world.camera import CameraConfig, Pose
+from datagen.world.categories import NUM_SEMANTIC, SEMANTIC_CATEGORIES, semantic_index
+from datagen.world.detector import CONFUSIONS, DetectorConfig, SimulatedDetector
+from datagen.world.simulator import (
     MOVE_FORWARD,
     STOP,
     TURN_LEFT,
@@ -25,7 +25,7 @@ from datagen.simulator import (
     SimConfig,
     Simulator,
 )
-from datagen.topdown import compute_topdown
+from datagen.world.topdown import compute_topdown
 
 C = 0.05  # cell size (m)
 R = 0.18  # agent radius (m)

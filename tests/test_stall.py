@@ -1,4 +1,4 @@
-"""Stall detection (navigator/stall.py) and how the navigator uses it: a baseline
+"""Stall detection (navigator/agent/stall.py) and how the navigator uses it: a baseline
 (FrontierExp or RandomExp) for `fallback_steps` when the explored area stops growing."""
 
 from __future__ import annotations
@@ -8,14 +8,14 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from datagen.camera import Pose
-from datagen.houses import house_seed
-from datagen.simulator import SimConfig, Simulator
-from navigator.agent import Navigator, NavigatorConfig
-from navigator.distance import OracleDistance
-from navigator.episodes import SuiteConfig, load_house, make_episodes
-from navigator.exploration import CLOCKWISE_CORNERS, ExplorationObs, RandomExp
-from navigator.stall import StallConfig, StallMonitor
+from datagen.world.camera import Pose
+from datagen.world.houses import house_seed
+from datagen.world.simulator import SimConfig, Simulator
+from navigator.agent.navigator import Navigator, NavigatorConfig
+from navigator.eval.oracles import OracleDistance
+from navigator.eval.episodes import SuiteConfig, load_house, make_episodes
+from datagen.explore.exploration import CLOCKWISE_CORNERS, ExplorationObs, RandomExp
+from navigator.agent.stall import StallConfig, StallMonitor
 
 CELL_M = 0.05
 CELLS_PER_M2 = round(1 / CELL_M**2)  # 400

@@ -1,4 +1,4 @@
-"""navigator/targets.py on hand-made arrays: votes (interior rule, once per frame and
+"""navigator/agent/targets.py on hand-made arrays: votes (interior rule, once per frame and
 cell), trust, the size filter, the straight-line distance to a mask. The goal region is tested on mapped scenes in
 tests/test_goal_region.py."""
 
@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from navigator.targets import add_votes, big_pieces, nearest_cell_m, plurality, trusted_cells
+from navigator.agent.targets import add_votes, big_pieces, nearest_cell_m, plurality, trusted_cells
 
 
 def test_add_votes_counts_interior_pixels_once_per_cell():

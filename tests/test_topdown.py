@@ -1,4 +1,4 @@
-"""Top-down ground truth (datagen/topdown.py) on small hand-built scenes.
+"""Top-down ground truth (datagen/world/topdown.py) on small hand-built scenes.
 
 Every expectation is geometric: a cell is judged by where its centre lies relative to the
 boxes the test placed, with one cell of slack at boundaries (rasterisation may round an
@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from datagen.categories import (
+from datagen.world.categories import (
     LABEL_CEILING, LABEL_OTHER, LABEL_WALL, NUM_SEMANTIC, SEMANTIC_CATEGORIES, semantic_index,
 )
-from datagen.topdown import (
+from datagen.world.topdown import (
     GridSpec, TopDownConfig, compute_topdown, disk_kernel, rasterize_triangles, solid_interior, traversable_from,
 )
 

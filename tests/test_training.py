@@ -1,4 +1,4 @@
-"""Training end to end through the LightningCLI (`model.train.main`), on a tiny store with a
+"""Training end to end through the LightningCLI (`model.train.cli.main`), on a tiny store with a
 width-4 network and two batches: what a run leaves behind (resolved config, checkpoint,
 CSV metrics, export), the regression variant, resuming, failure messages, and 2-process DDP."""
 
@@ -18,13 +18,13 @@ import pytest
 import torch
 import yaml
 
-import model.module as module_mod
-from datagen.bins import DEFAULT_PARTITION_M
-from model.datamodule import DistanceDataModule
-from model.dataset import ShardSamples, list_shards
+import model.train.module as module_mod
+from datagen.world.bins import DEFAULT_PARTITION_M
+from model.train.datamodule import DistanceDataModule
+from model.train.dataset import ShardSamples, list_shards
 from model.export import load_export
-from model.module import DistanceModel
-from model.train import main
+from model.train.module import DistanceModel
+from model.train.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -221,7 +221,7 @@ def test_ddp_on_two_cpu_processes_trains_and_exports(tiny_model_store, tmp_path)
         f"--export_dir={tmp_path / 'export'}",
     )
     env = {**os.environ, "MASTER_ADDR": "127.0.0.1", "MASTER_PORT": str(free_port()), "OMP_NUM_THREADS": "1"}
-    out = subprocess.run([sys.executable, "-m", "model.train", *args], cwd=REPO, env=env, capture_output=True,
+    out = subprocess.run([sys.executable, "-m", "model.train.cli", *args], cwd=REPO, env=env, capture_output=True,
                          text=True, timeout=150, check=False)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     _, ecfg = load_export(tmp_path / "export")
@@ -236,7 +236,7 @@ def test_ddp_on_two_cpu_processes_trains_and_exports(tiny_model_store, tmp_path)
 
 
 def test_ablate_trains_each_variant_and_tabulates_its_export_metrics(tiny_model_store, tmp_path):
-    from model.ablate import main as ablate_main, variants
+    from model.train.ablate import main as ablate_main, variants
 
     names = [n for n, _ in variants()]
     assert names == ["bins_1_2_4_8_inf", "bins_1_2_4_inf", "bins_1_2_inf", "bins_1_inf", "bins_2_4_8_12_inf", "regression"]
@@ -274,7 +274,7 @@ def test_shuffle_seed_redraws_the_order_but_keeps_the_split(tiny_model_store):
 
 
 def test_export_ckpt_exports_a_checkpoint_with_fresh_validation_metrics(tiny_model_store, tmp_path):
-    from model.export_ckpt import export_checkpoint
+    from model.train.export_ckpt import export_checkpoint
 
     cli = main(args=fit_args(tiny_model_store, tmp_path, "--trainer.max_epochs=1"))
     ckpt = Path(cli.trainer.checkpoint_callback.best_model_path or cli.trainer.checkpoint_callback.last_model_path)
@@ -290,7 +290,7 @@ def test_export_ckpt_exports_a_checkpoint_with_fresh_validation_metrics(tiny_mod
 
 
 def test_lr_factor_warms_up_then_follows_the_cosine():
-    from model.module import lr_factor
+    from model.train.module import lr_factor
 
     assert lr_factor(0, "cosine", 4, 104, 0.05) == pytest.approx(0.25)
     assert lr_factor(3, "cosine", 4, 104, 0.05) == pytest.approx(1.0)
@@ -352,7 +352,7 @@ def test_continue_yaml_resumes_the_default_run_for_a_second_cosine_cycle(tiny_mo
     from step 5 to 8 (max_steps stops it, not the epochs), the learning rate restarts on
     the longer cosine and ends at 5% of the peak again, and the export is the step-8
     weights."""
-    from model.module import lr_factor
+    from model.train.module import lr_factor
 
     default = yaml.safe_load((REPO / "model/configs/default.yaml").read_text())
     default_steps = default["trainer"]["max_steps"]
@@ -455,7 +455,7 @@ def test_context_yaml_fine_tunes_a_plain_run_with_context_blocks(tiny_model_stor
     _, ecfg = load_export(tmp_path / "export")
     assert ecfg.network.context_dilations == (2, 4, 8) and ecfg.network.width == 4
     # its checkpoint exports on its own: the init_from source is not needed again
-    from model.export_ckpt import export_checkpoint
+    from model.train.export_ckpt import export_checkpoint
 
     (ctx_last,) = (tmp_path / "context").rglob("*.ckpt")
     last.unlink()

@@ -1,5 +1,5 @@
 """The loss on what the navigator asks: (sample, target) pairs whose target is already on
-the input map weigh `seen_target_weight` (model/losses.py, model/module.py)."""
+the input map weigh `seen_target_weight` (model/losses.py, model/train/module.py)."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from datagen.categories import MAP_CHANNELS, NUM_MAP_CHANNELS, TARGET_CATEGORIES
+from datagen.world.categories import MAP_CHANNELS, NUM_MAP_CHANNELS, TARGET_CATEGORIES
 from model.losses import bin_weights, bins_from_distance, confusion, masked_mean, regression_loss, target_seen, weighted_ce_loss
-from model.module import DistanceModel
+from model.train.module import DistanceModel
 
 
 def test_target_seen_reads_each_targets_own_channel():

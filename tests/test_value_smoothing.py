@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from navigator.agent import NavigatorConfig
-from navigator.distance import smooth_value
-from navigator.strategies import select_goal
+from navigator.agent.navigator import NavigatorConfig
+from navigator.agent.distance import smooth_value
+from navigator.agent.strategies import select_goal
 
 
 def test_a_constant_map_stays_constant_and_inf_does_not_spread():

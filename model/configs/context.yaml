@@ -7,7 +7,7 @@
 # data/exports/context (copy it to data/exports/default to ship it).
 # Given after default.yaml, continue.yaml and extra.yaml, it overrides the network, the
 # learning rate, the step budget and the run folder; a fresh run (step 0), not a resume.
-#   make train-context  # = python -m model.train fit --config model/configs/default.yaml \
+#   make train-context  # = python -m model.train.cli fit --config model/configs/default.yaml \
 #                       #     --config model/configs/continue.yaml --config model/configs/extra.yaml \
 #                       #     --config model/configs/context.yaml --model.init_from <last.ckpt of make train-extra>
 trainer:

@@ -5,7 +5,7 @@
 # resumed from step 3,875, its last validation's). The first resumed step runs at the
 # checkpoint's rate (5e-5); from the next one on the 8,000-step cosine applies: about
 # 5.3e-4 at step 4,001, down to 5e-5 at step 8,000.
-#   make train-more    # = python -m model.train fit --config model/configs/default.yaml \
+#   make train-more    # = python -m model.train.cli fit --config model/configs/default.yaml \
 #                      #     --config model/configs/continue.yaml --ckpt_path <last.ckpt of make train>
 trainer:
   max_steps: 8000

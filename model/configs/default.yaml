@@ -1,5 +1,5 @@
 # The default training: this machine's CPU, the default dataset (`make data`), about an hour.
-# python -m model.train fit --config model/configs/default.yaml
+# python -m model.train.cli fit --config model/configs/default.yaml
 seed_everything: 0
 trainer:
   accelerator: cpu

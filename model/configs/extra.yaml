@@ -9,7 +9,7 @@
 # the extra store are held out as well.
 # The resumed cosine is the one of a 12,000-step run: about 2.9e-4 after step 8,000 (3.2e-4
 # after 7,750), down to 5e-5 at step 12,000 (about an hour more on 2 cores).
-#   make train-extra   # = python -m model.train fit --config model/configs/default.yaml \
+#   make train-extra   # = python -m model.train.cli fit --config model/configs/default.yaml \
 #                      #     --config model/configs/continue.yaml --config model/configs/extra.yaml \
 #                      #     --ckpt_path <last.ckpt of make train-more>
 trainer:

@@ -1,5 +1,5 @@
 # The paper's settings (Zhu, Zhao, Kong 2022): Adam, lr 1e-5, 1.2 M samples (`make data-paper`).
-# python -m model.train fit --config model/configs/paper.yaml --trainer.devices=8 --trainer.strategy=ddp
+# python -m model.train.cli fit --config model/configs/paper.yaml --trainer.devices=8 --trainer.strategy=ddp
 seed_everything: 0
 trainer:
   accelerator: auto

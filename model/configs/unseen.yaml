@@ -9,7 +9,7 @@
 # run, so runs compare on it): 2,400 steps, warm-up 100, cosine 2e-4 down to 5 %.
 # Exported to data/exports/unseen (copy it to data/exports/default to ship it).
 # Given after default.yaml, continue.yaml, extra.yaml and context.yaml:
-#   make train-unseen  # = python -m model.train fit --config model/configs/default.yaml \
+#   make train-unseen  # = python -m model.train.cli fit --config model/configs/default.yaml \
 #                      #     --config model/configs/continue.yaml --config model/configs/extra.yaml \
 #                      #     --config model/configs/context.yaml --config model/configs/unseen.yaml \
 #                      #     --model.init_from <last.ckpt of make train-context>

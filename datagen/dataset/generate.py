@@ -1,0 +1,372 @@
+"""`make data`: random exploration emits (local map, ground-truth distance) samples to Zarr.
+
+    python -m datagen.dataset.generate --out data/datasets/default --workers 2
+    python -m datagen.dataset.generate --config datagen/configs/paper.json --backend ray --address auto
+    python -m datagen.dataset.generate --scenes-dir /data/mp3d_val --out data/datasets/mp3d_val
+
+Shard s explores house first_house + s of the split, or floor s of the scans in
+`scenes_dir`: one house per shard, so every house's ground truth is written by exactly
+one worker. A shard holds `episodes_per_shard` episodes from random traversable start
+poses, each `steps_per_episode` steps of RandomExp (or FrontierExp, for a
+`frontier_fraction` of the episodes), with one sample every `sample_every_steps` steps.
+The ground truth measures to the findable instances of each target (`gt_targets`, see
+datagen.world.geodesic.findable_distance_maps): those the mapper's semantic band can record.
+A shard depends only on (seed, shard index, config), so the dataset is the same bit for
+bit whatever the number of workers or the backend. A run that is killed and started again
+skips the complete shards and rewrites the others whole (datagen/dataset/store.py).
+
+This is the one module of datagen/ that uses the agent side (navigator's mapper and
+exploration policies), as the data flow of DESIGN.md section 1 has it; the world modules
+(scene, houses, scans, topdown, geodesic, simulator) never import navigator.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from functools import lru_cache
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from datagen.world.camera import Pose
+from datagen.world.geodesic import findable_distance_maps, target_distance_maps
+from datagen.world.houses import GENERATOR_VERSION, SPLIT_SEEDS, generate_house_with_topdown, house_seed
+from datagen.world.scans import load_scan
+from datagen.world.scene import Scene
+from datagen.world.simulator import SimConfig, Simulator
+from datagen.world.topdown import TopDownMaps, compute_topdown
+from datagen.dataset.store import (
+    StoreLayout, check_config_matches, complete_shards, create_store, open_store, pack_map, write_house_gt,
+    write_shard,
+)
+from datagen.explore.exploration import ExplorationObs, FrontierExp, FrontierExpConfig, RandomExp, RandomExpConfig
+from datagen.explore.mapper import MapperConfig, SemanticMapper
+from datagen.explore.planner import PlannerConfig
+
+
+GT_TARGETS = ("findable", "all")
+
+
+@dataclass(frozen=True)
+class DataGenConfig:
+    """Everything that decides the content of a dataset (recorded in the store)."""
+
+    split: str = "train"
+    first_house: int = 0  # shard s explores house first_house + s of the split
+    num_shards: int = 600  # 600 houses x 2 episodes x 25 samples = 30,000 samples
+    episodes_per_shard: int = 2
+    steps_per_episode: int = 200
+    sample_every_steps: int = 8  # K: at most 2 m of walking or 240 deg of turning between samples
+    frontier_fraction: float = 0.3  # episodes driven by FrontierExp instead of RandomExp
+    semantic_mode: str = "gt"  # "gt" or "detector" (the "-GT" ablation trains on gt)
+    collision: str = "stop"
+    seed: int = 0
+    # Which instances the ground truth measures to: "findable", those that reach at least
+    # `min_band_overlap_m` into the mapper's semantic band (the navigator can map only
+    # these, and its episodes and Oracle use the same rule), or "all" of them.
+    gt_targets: str = "findable"
+    min_band_overlap_m: float = 0.1
+    # A directory of imported scans to explore instead of procedural houses (Matterport3D
+    # .ply + .house pairs, or .glb/.gltf/.obj with a .labels.json sidecar): one shard per
+    # floor, in sorted order. Empty: the procedural houses of `split`.
+    scenes_dir: str = ""
+
+    def __post_init__(self) -> None:
+        if self.split not in SPLIT_SEEDS:
+            raise ValueError(f"split must be one of {list(SPLIT_SEEDS)}, got {self.split!r}")
+        for name in ("num_shards", "episodes_per_shard", "steps_per_episode", "sample_every_steps"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.sample_every_steps > self.steps_per_episode:
+            raise ValueError("sample_every_steps must not exceed steps_per_episode")
+        if not 0 <= self.frontier_fraction <= 1:
+            raise ValueError(f"frontier_fraction must be a probability, got {self.frontier_fraction}")
+        if self.scenes_dir:
+            n = len(scan_floors(self.scenes_dir))
+            what = f"the {n} scan floors in {self.scenes_dir}"
+        else:
+            start, stop = SPLIT_SEEDS[self.split]
+            n, what = stop - start, f"split {self.split!r}"
+        if self.first_house < 0 or self.first_house + self.num_shards > n:
+            raise ValueError(f"houses {self.first_house}..{self.first_house + self.num_shards - 1} exceed {what}")
+        if self.gt_targets not in GT_TARGETS:
+            raise ValueError(f"gt_targets must be one of {GT_TARGETS}, got {self.gt_targets!r}")
+        if self.min_band_overlap_m < 0:
+            raise ValueError(f"min_band_overlap_m must be >= 0, got {self.min_band_overlap_m}")
+        SimConfig(semantic_mode=self.semantic_mode, collision=self.collision)  # validates both
+
+    @property
+    def samples_per_episode(self) -> int:
+        return self.steps_per_episode // self.sample_every_steps
+
+    @property
+    def samples_per_shard(self) -> int:
+        return self.episodes_per_shard * self.samples_per_episode
+
+    @property
+    def num_samples(self) -> int:
+        return self.num_shards * self.samples_per_shard
+
+
+_SCAN_SUFFIXES = (".house", ".glb", ".gltf", ".obj")
+
+
+@lru_cache(maxsize=4)
+def scan_floors(scenes_dir: str) -> tuple[tuple[str, int], ...]:
+    """(scan path, floor index) of every floor of every scan in a directory, sorted."""
+    root = Path(scenes_dir)
+    if not root.is_dir():
+        raise FileNotFoundError(f"scene directory not found: {scenes_dir}")
+    paths = sorted(p for p in root.iterdir() if p.suffix.lower() in _SCAN_SUFFIXES)
+    if not paths:
+        raise ValueError(f"no scans in {scenes_dir}: expected .ply + .house pairs or .glb/.gltf/.obj with a .labels.json sidecar")
+    return tuple((str(p), k) for p in paths for k in range(len(load_scan(p))))
+
+
+def load_house(cfg: DataGenConfig, shard: int) -> tuple[int, Scene, TopDownMaps]:
+    """(house key, scene, top-down maps) of a shard: a procedural seed, or a scan floor's
+    index in `scan_floors`."""
+    index = cfg.first_house + shard
+    if not cfg.scenes_dir:
+        seed = house_seed(cfg.split, index)
+        return (seed, *generate_house_with_topdown(seed))
+    path, floor = scan_floors(cfg.scenes_dir)[index]
+    scene = load_scan(path)[floor]
+    td = compute_topdown(scene)
+    if not td.traversable.any():
+        raise ValueError(f"scan {path} floor {floor}: no traversable floor for a 0.18 m agent")
+    return index, scene, td
+
+
+@dataclass
+class ShardResult:
+    shard: int
+    house_seed: int
+    samples: dict[str, np.ndarray]
+    gt: np.ndarray
+    gt_origin_xy_m: tuple[float, float]
+    cell_size_m: float
+    seconds: float = 0.0
+    steps: int = 0
+
+
+# The version of the sampling procedure (policies, planner, mapper): a store made by another
+# version is never resumed, since its shards would mix two procedures.
+DATAGEN_VERSION = "4"
+
+# Data generation replans the FMM field at most every 8 steps unless the map changes
+# within reach (see PlannerConfig.replan_every_steps): exploration only needs coverage,
+# and the field is the largest cost of a step.
+_PLANNER = PlannerConfig(replan_every_steps=8)
+
+
+def _policy(rng: np.random.Generator, cfg: DataGenConfig):
+    if rng.random() < cfg.frontier_fraction:
+        return FrontierExp(FrontierExpConfig(planner=_PLANNER))
+    return RandomExp(RandomExpConfig(planner=_PLANNER))
+
+
+def ground_truth(cfg: DataGenConfig, scene: Scene, td: TopDownMaps, mapper_cfg: MapperConfig) -> np.ndarray:
+    """(6, H, W) distance to every instance of each target, or to the findable ones (in the
+    band of the mapper that makes the samples)."""
+    gt = target_distance_maps(scene, td)
+    if cfg.gt_targets == "all":
+        return gt
+    return findable_distance_maps(scene, td, mapper_cfg.semantic_band_m, cfg.min_band_overlap_m, gt)
+
+
+def generate_shard(cfg: DataGenConfig, shard: int, mapper_cfg: MapperConfig | None = None) -> ShardResult:
+    """All samples of one shard, in memory (pure: no I/O)."""
+    t0 = time.perf_counter()
+    mcfg = mapper_cfg or MapperConfig()
+    seed, scene, td = load_house(cfg, shard)
+    gt = ground_truth(cfg, scene, td, mcfg)
+    rng = np.random.default_rng([cfg.seed, shard])
+    sim = Simulator(scene, td, SimConfig(semantic_mode=cfg.semantic_mode, collision=cfg.collision), rng=rng)
+    mapper = SemanticMapper(mcfg)
+    cell = td.grid.cell_size_m
+    free_cells = np.argwhere(td.traversable)
+    n = cfg.samples_per_shard
+    out = {
+        "maps": np.zeros((n, mapper.global_map.shape[0] * mcfg.local_size_cells**2 // 8), np.uint8),
+        "window_rc": np.zeros((n, 2), np.int32),
+        "agent_rc": np.zeros((n, 2), np.float32),
+        "pose": np.zeros((n, 3), np.float32),
+        "house": np.full(n, seed, np.int64),
+        "episode": np.zeros(n, np.int64),
+        "step": np.zeros(n, np.int32),
+    }
+    k = 0
+    steps = 0
+    for e in range(cfg.episodes_per_shard):
+        r, c = free_cells[rng.integers(len(free_cells))]
+        x, y = td.grid.cell_center_m(r, c)
+        pose = Pose(float(x), float(y), float(rng.uniform(0.0, 360.0)))
+        obs = sim.reset(pose)
+        mapper.reset(pose)
+        mapper.update(obs.depth_m, obs.semantic, obs.pose)
+        policy = _policy(rng, cfg)
+        # the policy plans on the global map (its state survives the local window's moves);
+        # RandomExp's corners are those of the local window
+        policy.reset((mcfg.global_size_cells, mcfg.global_size_cells), rng)
+        # the local map's offset in the house grid, in whole cells (both grids are lattice-aligned)
+        dr, dc = mapper.grid.offset_in(td.grid)
+        for t in range(1, cfg.steps_per_episode + 1):
+            g = mapper.global_map
+            action = policy.act(
+                ExplorationObs(
+                    obstacle=g[0], explored=g[1], agent_rc=mapper.agent_rc(obs.pose),
+                    heading_deg=obs.pose.heading_deg, step=t - 1, collided=obs.collided,
+                    window_origin_rc=mapper.local_origin_rc, window_size_cells=(mcfg.local_size_cells,) * 2,
+                )
+            )
+            obs = sim.step(action)
+            mapper.update(obs.depth_m, obs.semantic, obs.pose)
+            steps += 1
+            if t % cfg.sample_every_steps == 0 and k < n:
+                r0, c0 = mapper.local_origin_rc
+                out["maps"][k] = pack_map(mapper.local_map)
+                out["window_rc"][k] = (dr + r0, dc + c0)
+                out["agent_rc"][k] = mapper.agent_local_rc(obs.pose)
+                out["pose"][k] = (obs.pose.x_m, obs.pose.y_m, obs.pose.heading_deg)
+                out["episode"][k] = shard * cfg.episodes_per_shard + e
+                out["step"][k] = t
+                k += 1
+    assert k == n, (k, n)
+    return ShardResult(shard, seed, out, gt, td.grid.origin_xy_m, cell, time.perf_counter() - t0, steps)
+
+
+def _shard_task(store_path: str, cfg_dict: dict, shard: int) -> tuple[int, float, int]:
+    """One worker's job: generate a shard and write it (GT first, the completion mark last)."""
+    cfg = DataGenConfig(**cfg_dict)
+    res = generate_shard(cfg, shard)
+    root = open_store(store_path, mode="r+")
+    write_house_gt(root, res.house_seed, res.gt, res.gt_origin_xy_m, res.cell_size_m)
+    write_shard(root, shard, res.samples)
+    return shard, res.seconds, res.steps
+
+
+def prepare_store(out: Path, cfg: DataGenConfig) -> list[int]:
+    """Create the store, or open it to resume; returns the shards still to do."""
+    cfg_dict = dataclasses.asdict(cfg)
+    if out.exists():
+        root = open_store(out, mode="r+")
+        made_by = root.attrs.get("datagen_version")
+        if made_by != DATAGEN_VERSION:
+            raise ValueError(
+                f"{out} was made by data generation version {made_by!r}, this is {DATAGEN_VERSION!r}: "
+                "its shards would mix two procedures; use a new --out"
+            )
+        check_config_matches(root, cfg_dict)
+    else:
+        layout = StoreLayout(cfg.num_shards, cfg.samples_per_shard, MapperConfig().local_size_cells, MapperConfig().cell_size_m)
+        attrs = {
+            "generator": "distnav.datagen.generate", "generator_version": GENERATOR_VERSION,
+            "datagen_version": DATAGEN_VERSION, "config": cfg_dict, "seed": cfg.seed,
+        }
+        if cfg.scenes_dir:  # house key i of the store is this floor
+            attrs["scan_floors"] = [list(f) for f in scan_floors(cfg.scenes_dir)]
+        root = create_store(out, layout, attrs)
+    done = set(complete_shards(root).tolist())
+    return [s for s in range(cfg.num_shards) if s not in done]
+
+
+def run(out: Path, cfg: DataGenConfig, workers: int = 1, backend: str = "local", address: str | None = None, progress: bool = True) -> dict:
+    """Generate (or finish) a store; returns a summary."""
+    todo = prepare_store(out, cfg)
+    t0 = time.perf_counter()
+    cfg_dict = dataclasses.asdict(cfg)
+    bar = tqdm(total=len(todo) * cfg.samples_per_shard, unit="sample", disable=not progress, desc=f"data {out.name}")
+    steps = 0
+    if backend == "local" and workers <= 1:
+        for s in todo:
+            steps += _shard_task(str(out), cfg_dict, s)[2]
+            bar.update(cfg.samples_per_shard)
+    elif backend == "local":
+        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+            futures = [pool.submit(_shard_task, str(out), cfg_dict, s) for s in todo]
+            for f in as_completed(futures):
+                steps += f.result()[2]
+                bar.update(cfg.samples_per_shard)
+    elif backend == "ray":
+        import ray
+
+        if not ray.is_initialized():
+            ray.init(address=address, num_cpus=None if address else workers, include_dashboard=False, log_to_driver=False)
+        task = ray.remote(_shard_task)
+        pending = [task.remote(str(out), cfg_dict, s) for s in todo]
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            steps += ray.get(ready[0])[2]
+            bar.update(cfg.samples_per_shard)
+    else:
+        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
+    bar.close()
+    return summarize(out, time.perf_counter() - t0, len(todo), steps)
+
+
+def store_bytes(path: Path) -> int:
+    return sum(f.stat().st_size for f in Path(path).rglob("*") if f.is_file())
+
+
+def summarize(out: Path, seconds: float, shards_done: int, steps: int) -> dict:
+    root = open_store(out)
+    done = complete_shards(root)
+    s = int(root.attrs["samples_per_shard"])
+    n = len(done) * s
+    size = store_bytes(out)
+    return {
+        "store": str(out),
+        "complete_shards": int(len(done)),
+        "num_shards": int(root.attrs["num_shards"]),
+        "samples": int(n),
+        "houses": int(len(root["gt"])),
+        "bytes": int(size),
+        "bytes_per_sample": float(size / max(n, 1)),
+        "seconds": float(seconds),
+        "shards_this_run": int(shards_done),
+        "samples_per_s": float(shards_done * s / seconds) if seconds > 0 else 0.0,
+        "steps_per_s": float(steps / seconds) if seconds > 0 else 0.0,
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", type=Path, default=Path("data/datasets/default"))
+    ap.add_argument("--config", type=Path, default=None, help="JSON file of DataGenConfig fields")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--backend", choices=("local", "ray"), default="local")
+    ap.add_argument("--address", default=None, help="Ray cluster address (ray backend), e.g. auto")
+    for f in dataclasses.fields(DataGenConfig):
+        ap.add_argument(f"--{f.name.replace('_', '-')}", type=type(f.default), default=None)
+    args = ap.parse_args(argv)
+    fields = {}
+    if args.config is not None:
+        if not args.config.is_file():
+            ap.error(f"config file not found: {args.config}")
+        fields.update(json.loads(args.config.read_text()))
+        unknown = set(fields) - {f.name for f in dataclasses.fields(DataGenConfig)}
+        if unknown:
+            ap.error(f"{args.config}: unknown fields {sorted(unknown)}")
+    for f in dataclasses.fields(DataGenConfig):
+        v = getattr(args, f.name)
+        if v is not None:
+            fields[f.name] = v
+    cfg = DataGenConfig(**fields)
+    summary = run(args.out, cfg, args.workers, args.backend, args.address)
+    from datagen.dataset.inspect_store import bin_histograms
+
+    summary["bin_histograms"] = bin_histograms(args.out, max_samples=200)
+    print(json.dumps(summary, indent=2))
+
+
+if __name__ == "__main__":
+    main()

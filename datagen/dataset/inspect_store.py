@@ -1,0 +1,125 @@
+"""Inspect a dataset store: metadata, counts, per-target bin histograms, a PNG of samples.
+
+    python -m datagen.dataset.inspect_store data/datasets/default [--png data/figures/samples.png]
+
+The histograms count the ground-truth bins (default partition [1, 2, 4, 8, inf] m) over
+B_exp, the cells within 1 m of the exploration frontier, where the loss is taken. The PNG
+shows, per sample row: the semantic map, the GT bins of one target, and the loss mask.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from datagen.world.bins import DEFAULT_PARTITION_M, distance_to_bins  # noqa: E402
+from datagen.world.categories import CATEGORY_COLORS_RGB, NUM_SEMANTIC, TARGET_CATEGORIES  # noqa: E402
+from datagen.dataset.store import HouseGTCache, complete_shards, open_store, unpack_maps  # noqa: E402
+from datagen.explore.frontier import near_frontier_mask  # noqa: E402
+
+
+def complete_indices(root) -> np.ndarray:
+    s = int(root.attrs["samples_per_shard"])
+    shards = complete_shards(root)
+    return (shards[:, None] * s + np.arange(s)[None, :]).reshape(-1)
+
+
+def bin_histograms(path: Path, max_samples: int = 200, partition_m=DEFAULT_PARTITION_M, seed: int = 0) -> dict[str, list[int]]:
+    """Per target, the count of GT bins over B_exp in (up to) max_samples random samples."""
+    root = open_store(path)
+    idx = complete_indices(root)
+    if len(idx) == 0:
+        return {t: [0] * len(partition_m) for t in TARGET_CATEGORIES}
+    rng = np.random.default_rng(seed)
+    pick = np.sort(rng.choice(idx, size=min(max_samples, len(idx)), replace=False))
+    cache = HouseGTCache(root)
+    n = int(root.attrs["local_size_cells"])
+    hist = np.zeros((len(TARGET_CATEGORIES), len(partition_m)), np.int64)
+    maps = unpack_maps(root["maps"].get_orthogonal_selection((pick, slice(None))), n)
+    houses, windows = root["house"][:][pick], root["window_rc"][:][pick]
+    for m, h, w in zip(maps, houses, windows):
+        mask = near_frontier_mask(m[1], m[0])
+        bins = distance_to_bins(cache.local_gt(h, w), partition_m)
+        for t in range(len(TARGET_CATEGORIES)):
+            hist[t] += np.bincount(bins[t][mask], minlength=len(partition_m))
+    return {t: hist[i].tolist() for i, t in enumerate(TARGET_CATEGORIES)}
+
+
+def semantic_picture(m: np.ndarray) -> np.ndarray:
+    img = np.full((*m.shape[1:], 3), 255, np.uint8)
+    img[m[1]] = (235, 230, 220)
+    img[m[0]] = (100, 100, 100)
+    for c in range(NUM_SEMANTIC):
+        img[m[2 + c]] = CATEGORY_COLORS_RGB[c]
+    return img
+
+
+def sample_grid_png(path: Path, png: Path, rows: int = 4, target: str = "chair", seed: int = 0) -> Path:
+    root = open_store(path)
+    idx = complete_indices(root)
+    if len(idx) == 0:
+        raise ValueError(f"{path}: no complete shard to draw")
+    rng = np.random.default_rng(seed)
+    pick = np.sort(rng.choice(idx, size=min(rows, len(idx)), replace=False))
+    n = int(root.attrs["local_size_cells"])
+    cache = HouseGTCache(root)
+    t = TARGET_CATEGORIES.index(target)
+    fig, axes = plt.subplots(len(pick), 3, figsize=(10, 3.3 * len(pick)), squeeze=False, constrained_layout=True)
+    cmap = plt.get_cmap("RdYlBu", len(DEFAULT_PARTITION_M))
+    for row, i in enumerate(pick):
+        m = unpack_maps(root["maps"][int(i)], n)
+        gt = cache.local_gt(root["house"][int(i)], root["window_rc"][int(i)])
+        ar = root["agent_rc"][int(i)]
+        axes[row, 0].imshow(semantic_picture(m), origin="lower")
+        axes[row, 0].plot(ar[1], ar[0], "k^", ms=6)
+        axes[row, 0].set_title(f"sample {i}: house {root['house'][int(i)]}, step {root['step'][int(i)]}", fontsize=8)
+        axes[row, 1].imshow(distance_to_bins(gt[t]), origin="lower", cmap=cmap, vmin=-0.5, vmax=len(DEFAULT_PARTITION_M) - 0.5)
+        axes[row, 1].set_title(f"GT bins: {target} (red near, blue far)", fontsize=8)
+        axes[row, 2].imshow(near_frontier_mask(m[1], m[0]), origin="lower", cmap="gray")
+        axes[row, 2].set_title("loss mask B_exp (1 m around the frontier)", fontsize=8)
+        for ax in axes[row]:
+            ax.set_xticks([])
+            ax.set_yticks([])
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+    return png
+
+
+def describe(path: Path) -> dict:
+    root = open_store(path)
+    a = dict(root.attrs)
+    s = int(a["samples_per_shard"])
+    done = complete_shards(root)
+    return {
+        "format": a["format"], "format_version": a["format_version"],
+        "generator_version": a.get("generator_version"), "config": a.get("config"),
+        "shards_complete": f"{len(done)} / {a['num_shards']}", "samples": int(len(done) * s),
+        "houses": len(root["gt"]), "local_size_cells": a["local_size_cells"], "cell_size_m": a["cell_size_m"],
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("store", type=Path)
+    ap.add_argument("--png", type=Path, default=None, help="write a grid of samples here")
+    ap.add_argument("--rows", type=int, default=4)
+    ap.add_argument("--target", default="chair", choices=list(TARGET_CATEGORIES))
+    ap.add_argument("--max-samples", type=int, default=200, help="samples for the histograms")
+    args = ap.parse_args(argv)
+    info = describe(args.store)
+    info["bin_histograms_over_B_exp"] = bin_histograms(args.store, args.max_samples)
+    print(json.dumps(info, indent=2))
+    if args.png is not None:
+        print(sample_grid_png(args.store, args.png, args.rows, args.target))
+
+
+if __name__ == "__main__":
+    main()

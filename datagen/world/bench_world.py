@@ -1,0 +1,63 @@
+"""World benchmark: houses per second, top-down rasterisation, ground truth for 6 targets.
+
+    python -m datagen.world.bench_world [--houses 40]      (make bench-world)
+
+Prints one line per figure; the README quotes them. Ground truth is timed twice: on the
+house's own grid (its bounds + 0.5 m) and on a full 24 m x 24 m (480 x 480) global map
+grid centred on the house, the size the agent's map has.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from datagen.world.geodesic import target_distance_maps
+from datagen.world.houses import generate_house, house_seed
+from datagen.world.topdown import GridSpec, TopDownConfig, compute_topdown
+
+
+def _best_of(fn, repeats: int) -> tuple[float, object]:
+    best, out = float("inf"), None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--houses", type=int, default=40)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args(argv)
+
+    t0 = time.perf_counter()
+    scenes = [generate_house(house_seed("train", i)) for i in range(args.houses)]
+    gen_s = time.perf_counter() - t0
+    faces = np.mean([len(s.mesh.faces) for s in scenes])
+    print(f"houses generated (plan, furniture, mesh, validity check): {args.houses / gen_s:.1f} houses/s "
+          f"({1000 * gen_s / args.houses:.1f} ms/house, mean {faces:.0f} faces)")
+
+    big = max(scenes, key=lambda s: float(np.prod(s.bounds_m[1, :2] - s.bounds_m[0, :2])))
+    cfg = TopDownConfig()
+    ext = big.bounds_m[1, :2] - big.bounds_m[0, :2]
+    t_td, td = _best_of(lambda: compute_topdown(big, cfg), args.repeats)
+    print(f"top-down rasterisation, largest house ({ext[0]:.1f} x {ext[1]:.1f} m, grid {td.grid.shape}, "
+          f"{len(big.mesh.faces)} faces): {1000 * t_td:.1f} ms")
+    t_gt, _ = _best_of(lambda: target_distance_maps(big, td, cfg), args.repeats)
+    print(f"ground truth, 6 targets, house grid {td.grid.shape}: {1000 * t_gt:.1f} ms")
+
+    center = big.bounds_m[:, :2].mean(0)
+    g24 = GridSpec.covering(center - 12.0, center + 12.0, cfg.cell_size_m)
+    g24 = GridSpec(g24.origin_xy_m, (480, 480), cfg.cell_size_m)
+    t_td24, td24 = _best_of(lambda: compute_topdown(big, cfg, g24), args.repeats)
+    t_gt24, _ = _best_of(lambda: target_distance_maps(big, td24, cfg), args.repeats)
+    print(f"24 m global grid (480 x 480): top-down {1000 * t_td24:.1f} ms, ground truth 6 targets "
+          f"{1000 * t_gt24:.1f} ms, total {1000 * (t_td24 + t_gt24):.1f} ms (goal < 1000 ms)")
+
+
+if __name__ == "__main__":
+    main()

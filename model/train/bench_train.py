@@ -1,0 +1,113 @@
+"""Training benchmark (`make bench-train`): samples/s per precision and memory layout, the
+data pipeline alone, inference latency and peak memory, on this machine's CPU (and GPU
+when there is one); the plain UNet and, for width 16, the one with context blocks.
+
+    python -m model.train.bench_train [--store data/datasets/default] [--steps 6] [--batch 8]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import time
+from pathlib import Path
+
+import torch
+
+from model.losses import bin_weights, bins_from_distance, weighted_ce_loss
+from model.network import DistanceUNet, UNetConfig
+
+
+CONTEXT = (2, 4, 8)  # model/configs/context.yaml
+
+
+def train_speed(device: str, precision: str, channels_last: bool, width: int, batch: int, steps: int,
+                context: tuple[int, ...] = ()) -> float:
+    torch.manual_seed(0)
+    net = DistanceUNet(UNetConfig(width=width, context_dilations=context)).to(device)
+    fmt = torch.channels_last if channels_last else torch.contiguous_format
+    net = net.to(memory_format=fmt)
+    opt = torch.optim.Adam(net.parameters(), lr=1e-3)
+    g = torch.Generator().manual_seed(0)
+    x = (torch.rand(batch, 17, 240, 240, generator=g) < 0.1).float().to(device).contiguous(memory_format=fmt)
+    dist = (torch.rand(batch, 6, 240, 240, generator=g) * 12).to(device)
+    mask = torch.ones(batch, 240, 240, dtype=torch.bool, device=device)
+    bins = bins_from_distance(dist, (1, 2, 4, 8, float("inf")))
+    w = bin_weights(5, device)
+    dtype = {"fp32": None, "bf16": torch.bfloat16, "fp16": torch.float16}[precision]
+    times = []
+    for i in range(steps + 1):
+        if device == "cuda":
+            torch.cuda.synchronize()
+        t0 = time.perf_counter()
+        with torch.autocast(device_type=device, dtype=dtype, enabled=dtype is not None):
+            out = net.split_targets(net(x))
+            loss = weighted_ce_loss(out, bins, mask, w)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        if device == "cuda":
+            torch.cuda.synchronize()
+        if i:  # the first step warms up
+            times.append(time.perf_counter() - t0)
+    return batch / (sum(times) / len(times))
+
+
+def infer_ms(device: str, width: int, precision: str, context: tuple[int, ...] = ()) -> float:
+    net = DistanceUNet(UNetConfig(width=width, context_dilations=context)).to(device).eval().to(memory_format=torch.channels_last)
+    x = torch.zeros(1, 17, 240, 240, device=device).contiguous(memory_format=torch.channels_last)
+    dtype = torch.bfloat16 if precision == "bf16" else None
+    with torch.inference_mode(), torch.autocast(device_type=device, dtype=dtype, enabled=dtype is not None):
+        for _ in range(3):
+            net(x)
+        t0 = time.perf_counter()
+        for _ in range(10):
+            net(x)
+        if device == "cuda":
+            torch.cuda.synchronize()
+    return 1000 * (time.perf_counter() - t0) / 10
+
+
+def pipeline_speed(store: Path, samples: int = 200) -> float:
+    from model.train.dataset import ShardSamples, list_shards
+
+    keys, _ = list_shards([str(store)])
+    ds = ShardSamples([str(store)], keys, shuffle=True, augment=True)
+    t0 = time.perf_counter()
+    n = 0
+    for _ in ds:
+        n += 1
+        if n >= samples:
+            break
+    return n / (time.perf_counter() - t0)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--store", type=Path, default=Path("data/datasets/default"))
+    ap.add_argument("--steps", type=int, default=6)
+    ap.add_argument("--batch", type=int, default=8)
+    args = ap.parse_args(argv)
+    devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
+    res: dict = {"threads": torch.get_num_threads()}
+    for dev in devices:
+        for width in (16, 32):
+            for prec in ("fp32", "bf16"):
+                for cl in (False, True):
+                    key = f"{dev}_w{width}_{prec}_{'channels_last' if cl else 'nchw'}_samples_per_s"
+                    res[key] = round(train_speed(dev, prec, cl, width, args.batch, args.steps), 2)
+        res[f"{dev}_w16_context_bf16_channels_last_samples_per_s"] = round(
+            train_speed(dev, "bf16", True, 16, args.batch, args.steps, CONTEXT), 2)
+        for ctx in ((), CONTEXT):
+            tag = "_context" if ctx else ""
+            res[f"{dev}_w16{tag}_infer_ms_fp32"] = round(infer_ms(dev, 16, "fp32", ctx), 1)
+            res[f"{dev}_w16{tag}_infer_ms_bf16"] = round(infer_ms(dev, 16, "bf16", ctx), 1)
+    if args.store.exists():
+        res["data_pipeline_samples_per_s_1_process"] = round(pipeline_speed(args.store), 1)
+    res["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+    print(json.dumps(res, indent=2))
+
+
+if __name__ == "__main__":
+    main()

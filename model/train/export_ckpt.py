@@ -1,0 +1,68 @@
+"""Export a training checkpoint (e.g. the best one of a run that was stopped) as a navigator
+export, with its validation metrics measured afresh on the run's own validation houses.
+
+    python -m model.train.export_ckpt data/runs/default/tb/version_2/checkpoints/best-*.ckpt data/exports/default
+        [--limit-val-batches 60] [--precision bf16-mixed]
+
+`make train` exports at the end of fit by itself; this is for any other checkpoint. The
+data settings (stores, split seed, validation fraction) come from the checkpoint's saved
+data-module hyperparameters, so the validation houses are the run's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import json
+import platform
+import sys
+from pathlib import Path
+
+import lightning as L
+import torch
+
+from model.train.datamodule import DistanceDataModule
+from model.train.module import DistanceModel
+
+
+def export_checkpoint(ckpt: Path, out: Path, limit_val_batches: int = 60, precision: str = "bf16-mixed") -> Path:
+    if not ckpt.is_file():
+        raise FileNotFoundError(f"checkpoint {ckpt} does not exist")
+    raw = torch.load(ckpt, map_location="cpu", weights_only=False)
+    if "datamodule_hyper_parameters" not in raw:
+        raise ValueError(f"checkpoint {ckpt} has no saved data-module hyperparameters: not a distnav training checkpoint")
+    model = DistanceModel.load_from_checkpoint(ckpt, map_location="cpu")  # init_from is not read again
+    known = set(inspect.signature(DistanceDataModule.__init__).parameters) - {"self"}
+    dm_hp = {k: v for k, v in raw["datamodule_hyper_parameters"].items() if k in known}
+    dm = DistanceDataModule(**{**dm_hp, "num_workers": min(int(dm_hp.get("num_workers", 0)), 2)})
+    trainer = L.Trainer(accelerator="cpu", devices=1, precision=precision, limit_val_batches=limit_val_batches,
+                        logger=False, enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False)
+    trainer.validate(model, datamodule=dm, verbose=False)
+    metrics = {k: float(v) for k, v in trainer.callback_metrics.items() if torch.is_tensor(v) and v.numel() == 1}
+    provenance = {
+        "command": " ".join(["python -m model.train.export_ckpt", *sys.argv[1:]]),
+        "checkpoint": str(ckpt),
+        "global_step": int(raw.get("global_step", -1)),
+        "epochs": int(raw.get("epoch", -1)),
+        "hardware": f"{platform.processor() or platform.machine()}, {torch.get_num_threads()} threads",
+        "stores": list(dm_hp.get("stores", [])),
+        "metrics": metrics,
+        "metrics_from": f"validation of the checkpoint on {limit_val_batches} batches of the run's validation houses",
+    }
+    path = model.export(out, provenance)
+    print(f"exported {ckpt} to {path}: {json.dumps(metrics)}")
+    return path
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("checkpoint", type=Path)
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--limit-val-batches", type=int, default=60)
+    ap.add_argument("--precision", default="bf16-mixed")
+    a = ap.parse_args(argv)
+    export_checkpoint(a.checkpoint, a.out, a.limit_val_batches, a.precision)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,11 @@
+"""The agent: it sees observations and an export, never the world's ground truth.
+
+Observation parsing (`observation`), where the distance map comes from (`distance`: an
+export), the door classifier protocol (`doors`), PP / CF / DEF goal selection
+(`strategies`), the goal object's votes and trust (`targets`), the stall fallback
+(`stall`) and the Navigator (`navigator`).
+
+May import: `datagen.spec`, `datagen.world` (camera, categories, bins, grids),
+`datagen.explore` (mapper, frontier, planner, exploration), `model.export`. Never
+`navigator.eval`.
+"""

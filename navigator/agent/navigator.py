@@ -1,0 +1,460 @@
+"""The navigator: a trained distance model (or the ground truth, or nothing) driving an
+agent to an object of a goal category.
+
+    nav = Navigator.from_export("data/exports/default", strategy="cf")
+    nav.reset("chair")
+    while True:
+        action = nav.act(obs)       # obs: depth, semantic labels or masks, RGB, pose
+        if action == STOP: break
+        obs = robot.step(action)
+
+Each step: the mapper adds the frame to the 17-channel map; the distance model re-predicts
+the local map every `predict_every_steps` (default every step) from the end of the
+look-around on (the turns in place need no prediction); once the goal category is
+on the map (at least `min_target_cells` cells) its cells, with the low obstacle it stands
+on (see `goal_region`), become the goal, planned on the exact fine field, and STOP is
+returned when the planner distance to them is within the planner's stop radius (0.5 m,
+half the 1 m success distance), or when a forward step taken within 0.8 m of them was
+blocked (`blocked_stop_radius_m`); a
+goal-category piece that one frame showed but the votes do not trust yet is first driven
+to, to look again (`verify_sightings`); otherwise the strategy puts a mid-term goal on B_exp (see
+navigator/agent/strategies.py), falling back to RandomExp when every candidate is far (and to
+FrontierExp for 50 steps when the explored area stops growing, see navigator/agent/stall.py),
+and the FMM planner acts. Strategies: "pp", "cf", "def" (with a door classifier, see doors.py),
+"oracle" (CF on the ground-truth distance: give an OracleDistance), and the baselines
+"random" (RandomExp) and "frontier" (FrontierExp), which go for the target the same way.
+
+An observation is any object with `depth_m` (H, W) float metres (0 = no return),
+`semantic` (H, W) integer labels (-1 = none, 0..14 the categories) or (15, H, W) bool
+masks, `rgb` (H, W, 3) uint8 or None, and `pose` (x_m, y_m, heading_deg) in any fixed
+frame (odometry integrated from the start will do; the map is aligned with that frame's
+axes). Collisions are inferred: a MOVE_FORWARD that moved less than
+`collision_min_move_m`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import defaultdict
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from datagen.world.camera import Pose
+from datagen.world.categories import NUM_SEMANTIC, TARGET_CATEGORIES, target_index
+from datagen.explore.actions import MOVE_FORWARD, STOP, TURN_LEFT
+from navigator.agent.distance import BIN_VALUES, DistanceSource, ModelDistance, Prediction, smooth_value
+from navigator.agent.doors import DoorClassifier
+from datagen.explore.exploration import ExplorationObs, FrontierExp, FrontierExpConfig, RandomExp, RandomExpConfig, stamp_disk
+from datagen.explore.frontier import near_frontier_mask
+from datagen.explore.mapper import EXPLORED, OBSTACLE, MapperConfig, SemanticMapper
+from navigator.agent.observation import parse_observation
+from datagen.explore.planner import FMMPlanner, PlannerConfig
+from navigator.agent.stall import StallConfig, StallMonitor
+from navigator.agent.strategies import select_goal
+from navigator.agent.targets import add_votes, big_pieces, nearest_cell_m, plurality, support_region, trusted_cells
+
+NAV_STRATEGIES = ("pp", "cf", "def", "oracle", "random", "frontier")
+_MODEL_STRATEGIES = ("pp", "cf", "def", "oracle")
+
+
+@dataclass(frozen=True)
+class NavigatorConfig:
+    strategy: str = "cf"
+    predict_every_steps: int = 1
+    bin_value: str = "expected"  # "expected" or "midpoint" (see navigator/agent/distance.py)
+    # The goal's predicted distance smoothed with a Gaussian of this sigma before the
+    # argmin (navigator.agent.distance.smooth_value), so that a region of low values wins over
+    # one cell's; 0: none (the strategies of DESIGN.md read literally). 0.5 m was chosen
+    # on 90 validation episodes (Ours-CF SPL 0.629 against 0.586 unsmoothed) before any
+    # test run, and confirmed on 240 test episodes (README). Not for the Oracle, whose
+    # distance is the ground truth.
+    value_smoothing_m: float = 0.5
+    frontier_radius_m: float = 1.0  # B_exp
+    door_sector_deg: float = 120.0
+    door_threshold: float = 0.5
+    goal_keep_margin_m: float = 1.0  # hysteresis of the mid-term goal (README: 0.25 m is worse)
+    # CF / DEF: predicted distances within this of the best are a tie, broken by planner
+    # distance. Chosen on 90 validation episodes (SPL 0.494 / 0.518 / 0.507 at 0.001 / 0.5 /
+    # 1 m): with a flat prediction (a target far away) a hair's difference sent the agent
+    # across the map and back.
+    goal_tie_m: float = 0.5
+    goal_done_radius_m: float = 0.75  # a reached or failed mid-term goal rules out this disk
+    # Goal cells are trusted when seen as the goal category in >= target_min_votes frames
+    # and in >= target_min_vote_fraction of the frames whose band points fell on them (a
+    # detector confuses a bed with a couch in a few frames, not in most), and when they
+    # form a piece of >= min_target_cells cells.
+    # Votes count a pixel's label only where its 3 x 3 neighbourhood has the same label: a
+    # detector's mask bleeds over an object's silhouette onto the wall behind it, which
+    # the depth puts up to a metre away (a couch "seen" on the wall behind it).
+    target_min_votes: int = 2
+    target_min_vote_fraction: float = 0.25
+    # And, with target_plurality, only where no other category was labelled in more frames
+    # (a bed that the detector called "couch" in 2 of 8 frames and "bed" in 6 is a bed):
+    # unlike a higher share of all frames, misses do not count against a goal. Chosen on
+    # 270 validation episodes (every method alike; success Ours-CF 0.967 -> 0.970,
+    # RandomExp 0.941 -> 0.952, none lost). False: the votes and the share alone.
+    target_plurality: bool = True
+    min_target_cells: int = 4
+    # A sighting to verify: goal-category cells that one frame labelled (a piece of >=
+    # min_target_cells) but that are not trusted yet. Every method alike drives towards it
+    # until it is trusted (then it is the goal), reached, unreachable, or seen in more than
+    # verify_max_misses frames without the label: a goal seen in a single frame while the
+    # agent turned by would otherwise be left behind. Chosen on 270 validation episodes (SPL
+    # +0.022 for Ours-CF, +0.027 for RandomExp). False: single sightings are ignored.
+    verify_sightings: bool = True
+    verify_max_misses: int = 2
+    # The goal region adds to the goal cells the low (not tall, see datagen/explore/mapper.py)
+    # obstacle cells joined to them within this reach: the stand under a tv, the table
+    # under a plant, which the ground truth counts as the object (DESIGN.md section 3). A tv
+    # stands up to 0.43 m behind its stand's front edge; without this its cells are cut off
+    # from the floor and no method can stop at it.
+    support_reach_m: float = 0.45
+    # STOP also when a forward step towards the mapped goal was blocked (a collision)
+    # within this distance of it, both by the planner (to the goal region) and in a
+    # straight line (to the goal category's cells): the last stretch of the approach is
+    # closed (a stand against a wall, a chair among others), and the goal is inside the 1 m
+    # success distance with 0.2 m to spare for map error. 0: only at the stop radius.
+    blocked_stop_radius_m: float = 0.8
+    collision_min_move_m: float = 0.05
+    # Turns in place (TURN_LEFT, 30 deg each) at the start of an episode before any
+    # strategy acts, for every method alike: 11 turns show the whole circle around the start
+    # (79 deg of view per frame), so the first mid-term goal is chosen on a map of all
+    # directions rather than a 79 deg cone. A goal seen meanwhile ends the turning. 0: none.
+    look_around_turns: int = 11
+    seed: int = 0  # RandomExp's fallback draws its first corner from this
+    mapper: MapperConfig = field(default_factory=MapperConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    random: RandomExpConfig = field(default_factory=RandomExpConfig)
+    frontier: FrontierExpConfig = field(default_factory=FrontierExpConfig)
+    stall: StallConfig = field(default_factory=StallConfig)  # a baseline when exploring stalls (navigator/agent/stall.py)
+
+    def __post_init__(self) -> None:
+        if self.strategy not in NAV_STRATEGIES:
+            raise ValueError(f"unknown strategy {self.strategy!r}; expected one of {NAV_STRATEGIES}")
+        if self.bin_value not in BIN_VALUES:
+            raise ValueError(f"bin_value must be one of {BIN_VALUES}, got {self.bin_value!r}")
+        if self.verify_max_misses < 0:
+            raise ValueError(f"verify_max_misses must be >= 0, got {self.verify_max_misses}")
+        if self.predict_every_steps < 1 or self.min_target_cells < 1 or self.target_min_votes < 1:
+            raise ValueError("predict_every_steps, min_target_cells and target_min_votes must be >= 1")
+        if not 0 <= self.value_smoothing_m < math.inf:
+            raise ValueError(f"value_smoothing_m must be >= 0 and finite, got {self.value_smoothing_m}")
+        if self.look_around_turns < 0:
+            raise ValueError(f"look_around_turns must be >= 0, got {self.look_around_turns}")
+        if not 0 <= self.target_min_vote_fraction <= 1:
+            raise ValueError(f"target_min_vote_fraction must be in [0, 1], got {self.target_min_vote_fraction}")
+        if not 0 < self.door_sector_deg <= 360 or not 0 <= self.door_threshold <= 1:
+            raise ValueError("door_sector_deg must be in (0, 360] and door_threshold in [0, 1]")
+        if min(self.frontier_radius_m, self.goal_keep_margin_m, self.goal_done_radius_m, self.collision_min_move_m, self.support_reach_m, self.goal_tie_m, self.blocked_stop_radius_m) < 0:
+            raise ValueError("radii, margins and collision_min_move_m must be >= 0")
+
+
+class Navigator:
+    def __init__(self, config: NavigatorConfig | None = None, distance: DistanceSource | None = None, door_classifier: DoorClassifier | None = None):
+        self.config = cfg = config or NavigatorConfig()
+        if cfg.strategy in _MODEL_STRATEGIES and distance is None:
+            raise ValueError(f"strategy {cfg.strategy!r} needs a distance source (an export, or the ground truth for 'oracle')")
+        if cfg.strategy == "def" and door_classifier is None:
+            raise ValueError("strategy 'def' needs a door classifier (navigator.agent.doors)")
+        self.distance, self.door_classifier = distance, door_classifier
+        self.mapper = SemanticMapper(cfg.mapper)
+        self.planner = FMMPlanner(cfg.planner)
+        self.random = RandomExp(cfg.random)
+        self.frontier = FrontierExp(cfg.frontier)
+        self.stall = StallMonitor(cfg.stall, cfg.planner.cell_size_m)
+        self.goal_category: str | None = None
+
+    @classmethod
+    def from_export(cls, folder: str | Path, strategy: str | None = None, config: NavigatorConfig | None = None,
+                    door_classifier: DoorClassifier | None = None, device: str = "cpu", bf16: bool = True) -> "Navigator":
+        """A navigator driven by an export; `strategy` overrides the config's (default "cf")."""
+        cfg = config or NavigatorConfig()
+        if strategy is not None and strategy != cfg.strategy:
+            cfg = replace(cfg, strategy=strategy)
+        src = ModelDistance.from_export(folder, device=device, bf16=bf16, bin_value=cfg.bin_value)
+        ex = src.config
+        m = cfg.mapper
+        if not math.isclose(ex.cell_size_m, m.cell_size_m) or ex.local_size_cells != m.local_size_cells:
+            raise ValueError(
+                f"export {folder}: map of {ex.local_size_cells} cells of {ex.cell_size_m} m, the navigator's mapper "
+                f"{m.local_size_cells} of {m.cell_size_m} m"
+            )
+        return cls(cfg, src, door_classifier)
+
+    # -- episode --------------------------------------------------------------------------
+    def reset(self, goal_category: str) -> None:
+        if goal_category not in TARGET_CATEGORIES:
+            raise ValueError(f"unknown goal category {goal_category!r}; expected one of {list(TARGET_CATEGORIES)}")
+        self.goal_category = goal_category
+        self.goal_channel = 2 + target_index(goal_category)
+        self.step = 0
+        self._last_action: int | None = None
+        self._bumped = False  # the last MOVE_FORWARD did not move the agent
+        self.target_distance_m = math.inf  # planner distance to the mapped goal's region, last planned
+        self._last_pose: Pose | None = None
+        self.prediction: Prediction | None = None
+        self.prediction_origin_rc = (0, 0)
+        self.prediction_step = -1  # the step of the latest prediction
+        self._prediction_due = False
+        self.goal_rc: tuple[int, int] | None = None  # mid-term goal (global map cell)
+        self.mode = "start"
+        self.door_prob = 0.0
+        self.collisions = 0
+        # seconds per module over the episode (the evaluator's table IV)
+        self.timing_s: dict[str, float] = defaultdict(float)
+
+    def _start(self, pose: Pose) -> None:
+        cfg = self.config
+        self.mapper.reset(pose)
+        shape = self.mapper.global_map.shape[1:]
+        self.planner.reset(shape)
+        rng = np.random.default_rng([cfg.seed, target_index(self.goal_category)])
+        self.random.reset(shape, rng)
+        self.frontier.reset(shape, rng)
+        self.stall.reset()
+        self.done = np.zeros(shape, bool)  # mid-term goals reached or failed
+        self.ignored = np.zeros(shape, bool)  # goal-category cells that could not be reached
+        self.checked = np.zeros(shape, bool)  # sightings reached or unreachable without being confirmed
+        self.votes = np.zeros((NUM_SEMANTIC, *shape), np.uint16)  # frames that saw category k here
+        self.band_votes = np.zeros(shape, np.uint16)  # frames with any band point here
+        self._value = np.full(shape, np.inf, np.float32)
+        self._far = np.ones(shape, bool)
+
+    def act(self, obs) -> int:
+        if self.goal_category is None:
+            raise RuntimeError("call reset(goal_category) before act()")
+        cfg = self.config
+        depth, labels, rgb, pose = parse_observation(obs, cfg.mapper.camera)
+        self._bumped = False
+        if self._last_pose is None:
+            self._start(pose)
+        elif self._last_action == MOVE_FORWARD:
+            moved = math.hypot(pose.x_m - self._last_pose.x_m, pose.y_m - self._last_pose.y_m)
+            if moved < cfg.collision_min_move_m:
+                self._bumped = True
+                self.collisions += 1
+                rc = self.mapper.agent_rc(pose)
+                for p in (self.planner, self.random.planner, self.frontier.planner):
+                    p.record_collision(rc, pose.heading_deg)
+        tm = self.timing_s
+        t0 = time.perf_counter()
+        self.mapper.update(depth, labels, pose)
+        self._vote(labels)
+        t1 = time.perf_counter()
+        tm["semantic mapping"] += t1 - t0
+        if self.door_classifier is not None:
+            self.door_prob = float(self.door_classifier(rgb, depth, pose))
+        if self.distance is not None and self._prediction_step():
+            self._prediction_due = True  # made where a goal is chosen (see _decide)
+        t2 = time.perf_counter()
+        predicted_s = tm["distance prediction"]
+        action = self._decide(pose)
+        tm["goal selection + planning"] += time.perf_counter() - t2 - (tm["distance prediction"] - predicted_s)
+        self.step += 1
+        self._last_action, self._last_pose = action, pose
+        return action
+
+    # -- internals ------------------------------------------------------------------------
+    def _prediction_step(self) -> bool:
+        """Whether a prediction (and a re-choice of the mid-term goal) is due at this step:
+        every `predict_every_steps` from the first step after the look-around."""
+        k = self.step - self.config.look_around_turns
+        return k >= 0 and k % self.config.predict_every_steps == 0
+
+    def _predict(self) -> None:
+        t0 = time.perf_counter()
+        self._prediction_due = False
+        self.prediction_step = self.step
+        self.prediction = self.distance.predict(self.model_input(), self.mapper.local_grid)
+        self.prediction_origin_rc = r0, c0 = self.mapper.local_origin_rc
+        t = target_index(self.goal_category)
+        n = self.mapper.config.local_size_cells
+        self._value.fill(np.inf)
+        self._far.fill(True)
+        value = self.prediction.target_value_m(t)
+        if self.config.value_smoothing_m > 0 and self.config.strategy != "oracle":  # the Oracle stays the true distance
+            value = smooth_value(value, self.config.value_smoothing_m / self.config.planner.cell_size_m)
+        self._value[r0 : r0 + n, c0 : c0 + n] = value
+        self._far[r0 : r0 + n, c0 : c0 + n] = self.prediction.target_far(t)
+        self.timing_s["distance prediction"] += time.perf_counter() - t0
+
+    def _vote(self, labels: np.ndarray) -> None:
+        """Count this frame into the votes (navigator.agent.targets.add_votes)."""
+        add_votes(self.votes, self.band_votes, labels, *self.mapper.last_band)
+
+    def trusted(self, votes: np.ndarray, band: np.ndarray) -> np.ndarray:
+        """Which mapped category cells the votes support (see NavigatorConfig)."""
+        return trusted_cells(votes, band, self.config.target_min_votes, self.config.target_min_vote_fraction)
+
+    def model_input(self) -> np.ndarray:
+        """The local map with only the trusted category cells: the model was trained on
+        maps of ground-truth semantics, and one frame's confusion should not move it."""
+        m = self.mapper.local_map.copy()
+        r0, c0 = self.mapper.local_origin_rc
+        n = m.shape[-1]
+        m[2:] &= self.trusted(self.votes[:, r0 : r0 + n, c0 : c0 + n], self.band_votes[r0 : r0 + n, c0 : c0 + n])
+        return m
+
+    def goal_distance_local(self) -> np.ndarray | None:
+        """The latest distance map of the goal category (metres) under the current local
+        window, inf where it has no prediction; None before the first prediction."""
+        if self.prediction is None:
+            return None
+        r0, c0 = self.mapper.local_origin_rc
+        n = self.config.mapper.local_size_cells
+        return self._value[r0 : r0 + n, c0 : c0 + n].copy()
+
+    def target_mask(self) -> np.ndarray:
+        """The trusted goal-category cells (see NavigatorConfig), minus unreachable ones."""
+        m = self.mapper.global_map[self.goal_channel] & ~self.ignored
+        if not m.any():
+            return m
+        # the votes are read on the mapped cells only (a few hundred of the 480 x 480)
+        k = self.goal_channel - 2
+        m[m] = self.trusted(self.votes[k][m], self.band_votes[m])
+        if self.config.target_plurality and m.any():
+            m[m] = plurality(self.votes[:, m], k)
+        return big_pieces(m, self.config.min_target_cells)
+
+    def sighting_mask(self) -> np.ndarray:
+        """Goal-category cells to verify (see NavigatorConfig.verify_sightings)."""
+        cfg = self.config
+        if not cfg.verify_sightings:
+            return np.zeros(self.checked.shape, bool)
+        m = self.mapper.global_map[self.goal_channel] & ~self.ignored & ~self.checked
+        if not m.any():  # the goal category not labelled yet: most steps
+            return m
+        v, band = self.votes[self.goal_channel - 2][m], self.band_votes[m]
+        m[m] = (v >= 1) & (band <= v.astype(np.int32) + cfg.verify_max_misses) & ~self.trusted(v, band)
+        return big_pieces(m, cfg.min_target_cells)
+
+    def goal_region(self, target: np.ndarray) -> np.ndarray:
+        """`target` plus the low obstacle cells joined to it within support_reach_m (what
+        the object stands on, navigator.agent.targets.support_region)."""
+        reach = self.config.support_reach_m / self.config.planner.cell_size_m
+        return support_region(target, self.mapper.global_map[OBSTACLE], self.mapper.tall, reach)
+
+    def _decide(self, pose: Pose) -> int:
+        g = self.mapper.global_map
+        obstacle, explored = g[OBSTACLE], g[EXPLORED]
+        rc, hd = self.mapper.agent_rc(pose), pose.heading_deg
+        target = self.target_mask()
+        if target.any():
+            # exact: the object's approach on the fine field all the way (FMMPlanner.plan)
+            res = self.planner.plan(obstacle, explored, self.goal_region(target), rc, hd, exact=True)
+            # self.mode is still the last step's: a bump of the target approach's own step
+            blocked = self._bumped and self.mode == "target" and self._blocked_near(target, rc)
+            self.target_distance_m = res.distance_m
+            if res.action == STOP or blocked:
+                self.mode = "stop"
+                return STOP
+            if res.reachable and not res.failed:
+                self.mode, self.goal_rc = "target", None
+                return res.action
+            self.ignored |= target  # seen but not reachable: keep exploring
+            self.planner.reset_goal()
+        if self.step < self.config.look_around_turns:
+            self.mode = "look around"
+            return TURN_LEFT
+        sighting = self.sighting_mask()
+        if sighting.any():
+            res = self.planner.plan(obstacle, explored, self.goal_region(sighting), rc, hd, exact=True)
+            if res.reachable and not res.failed and res.action != STOP:
+                self.mode, self.goal_rc = "verify", None
+                return res.action
+            self.checked |= sighting  # reached without a second sighting, or unreachable
+            self.planner.reset_goal()
+        strategy = self.config.strategy
+        xo = ExplorationObs(
+            obstacle=obstacle, explored=explored, agent_rc=rc, heading_deg=hd, step=self.step,
+            window_origin_rc=self.mapper.local_origin_rc, window_size_cells=(self.config.mapper.local_size_cells,) * 2,
+        )
+        if strategy == "frontier":
+            self.mode = "frontier"
+            return self.frontier.act(xo)
+        if strategy == "random":
+            self.mode = "random"
+            return self.random.act(xo)
+        by_frontier = self.config.stall.fallback == "frontier"
+        if self.config.stall.window_steps and by_frontier:
+            self.frontier.visit(rc)  # the whole path counts as visited, not only fallback steps
+        if self.stall.stalled(self.step, int(np.count_nonzero(explored))):
+            if self.stall.trigger_steps[-1] == self.step:  # a new stall: drop our goal and the baseline's
+                self.goal_rc = None
+                self.planner.reset_goal()
+                if by_frontier:
+                    self.frontier.drop_goal()
+                else:
+                    self.random.switch_corner(self.step)
+            self.mode = "stalled"
+            return self.frontier.act(xo) if by_frontier else self.random.act(xo)
+        # The network runs only where its output is used: a due prediction (see
+        # _prediction_step) is made here, not on steps that drive to a mapped target or turn
+        # in place; it stays due until a step gets here.
+        fresh = self._prediction_due
+        if fresh:
+            self._predict()
+        for _ in range(2):  # the chosen goal, then at most one re-choice in this step
+            if self.goal_rc is None or fresh:
+                self._choose(obstacle, explored, rc, hd)
+            if self.goal_rc is None:
+                self.mode = "random"
+                return self.random.act(xo)
+            goal = np.zeros_like(obstacle)
+            goal[self.goal_rc] = True
+            res = self.planner.plan(obstacle, explored, goal, rc, hd)
+            if res.reachable and not res.failed and res.action != STOP:
+                self.mode = "goal"
+                return res.action
+            self._done(self.goal_rc)  # reached (STOP) or failed: rule the spot out, choose again
+        self.mode = "random"
+        return TURN_LEFT
+
+    def _blocked_near(self, target: np.ndarray, rc) -> bool:
+        """After a blocked step of the target approach: whether it was taken within
+        blocked_stop_radius_m of the goal, by the planner (the distance it was taken from,
+        to the goal region) and in a straight line to the goal category's own cells (the
+        region may hold a table beside a chair)."""
+        r = self.config.blocked_stop_radius_m
+        return r > 0 and self.target_distance_m <= r and nearest_cell_m(target, rc, self.config.planner.cell_size_m) <= r
+
+    def _done(self, rc: tuple[int, int]) -> None:
+        stamp_disk(self.done, (rc[0] + 0.5, rc[1] + 0.5), self.config.goal_done_radius_m / self.config.planner.cell_size_m)
+        self.goal_rc = None
+        self.planner.reset_goal()
+
+    def _choose(self, obstacle: np.ndarray, explored: np.ndarray, rc, hd: float) -> None:
+        t0 = time.perf_counter()
+        try:
+            self._choose_goal(obstacle, explored, rc, hd)
+        finally:
+            self.timing_s["goal selection"] += time.perf_counter() - t0
+
+    def _choose_goal(self, obstacle: np.ndarray, explored: np.ndarray, rc, hd: float) -> None:
+        cfg = self.config
+        b_exp = near_frontier_mask(explored, obstacle, cfg.frontier_radius_m, cfg.planner.cell_size_m)
+        cand = b_exp & ~obstacle & ~self.done
+        if not cand.any():
+            self.goal_rc = None
+            return
+        reach = self.planner.distance_from_agent(obstacle, explored, rc)
+        near = cfg.planner.stop_radius_m + cfg.planner.cell_size_m
+        if self.goal_rc is not None and reach[self.goal_rc] <= near:  # reached: rule it out
+            self._done(self.goal_rc)
+            cand &= ~self.done
+        # a goal already inside the stop radius would be "reached" at once
+        cand &= reach > near
+        strategy = "cf" if cfg.strategy == "oracle" else cfg.strategy
+        choice = select_goal(
+            strategy, self._value, self._far, cand, reach, agent_rc=rc, heading_deg=hd, door_prob=self.door_prob,
+            sector_deg=cfg.door_sector_deg, door_threshold=cfg.door_threshold, previous_rc=self.goal_rc,
+            keep_margin_m=cfg.goal_keep_margin_m, tie_m=cfg.goal_tie_m,
+        )
+        new = None if choice is None else choice.rc
+        if new != self.goal_rc:
+            self.planner.reset_goal()
+        self.goal_rc = new
+

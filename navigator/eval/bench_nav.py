@@ -1,0 +1,53 @@
+"""Navigator latency benchmark (`make bench-nav`): per-module milliseconds per step in the
+form of the paper's table IV, for Ours-CF with the simulated detector, in one process.
+
+    python -m navigator.eval.bench_nav [--export data/exports/default] [--houses 2] [--threads 2 1]
+
+One process, `--threads` torch threads (the evaluator's workers use 1 each); the simulator's
+rendering is timed apart, since the paper's total leaves the sensor out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import torch
+
+from navigator.eval.episodes import SuiteConfig, make_episodes
+from navigator.eval.evaluate import timing_ms
+from navigator.eval.report import timing_markdown
+from navigator.eval.runner import EvalConfig, run_house
+
+
+def bench(export: str, houses: int, threads: int, max_steps: int) -> dict:
+    torch.set_num_threads(threads)
+    suite = SuiteConfig(num_houses=houses, episodes_per_house=1, max_steps=max_steps)
+    cfg = EvalConfig(export=export, out="/tmp/distnav-bench-nav", suite=suite, methods=("Ours-CF",), semantics=("detector",), figures=0)
+    timing: dict[str, float] = {}
+    for e in make_episodes(suite):
+        runs = run_house(cfg, e.house_seed, [e])
+        for k, v in runs.timing_s.items():
+            timing[k] = timing.get(k, 0.0) + v
+    return timing_ms(timing, "Ours-CF")
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--export", default="data/exports/default")
+    ap.add_argument("--houses", type=int, default=2)
+    ap.add_argument("--max-steps", type=int, default=200)
+    ap.add_argument("--threads", type=int, nargs="+", default=[2, 1])
+    a = ap.parse_args(argv)
+    out = {}
+    for t in a.threads:
+        ms = bench(a.export, a.houses, t, a.max_steps)
+        out[f"{t}_threads"] = {k: round(v, 1) for k, v in ms.items()}
+        print(f"## {t} torch thread(s)\n")
+        print(timing_markdown({k: v for k, v in ms.items() if not k.startswith("simulator")}))
+        print(f"simulator + evaluator: {ms['simulator + evaluator']:.1f} ms per step\n", flush=True)
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()

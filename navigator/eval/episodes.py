@@ -1,0 +1,145 @@
+"""The ObjectNav episode list of an evaluation suite: fixed, seeded, the same for every method.
+
+An episode is a test house (seeds disjoint from training and validation), a goal category
+with a findable instance on its floor, reachable, and a start pose: a random traversable
+cell at least `min_start_margin_m` (geodesic) outside the success region, i.e. at geodesic
+distance >= success_distance_m + min_start_margin_m from the nearest goal object (Habitat's
+ObjectNav episodes start at least 1 m from the goal's success region too), with a uniform
+random heading.
+
+Findable: the object reaches at least `min_band_overlap_m` (0.1 m) into the mapper's
+semantic band (0.25 m to camera height + 0.01 m, DESIGN.md): a SemExp-style map never
+records the plants on a 0.9 m kitchen counter or a tv hung above 0.89 m, so no method can
+know it has found them. They still count for success (stopping by one is a success), but
+an episode needs a findable instance, and l is measured to the nearest findable one. Goals cycle through the six categories over the suite (the next one present
+in the house), so every column of table II gets episodes.
+
+SPL's shortest path l is the geodesic distance from the start to the success region of the
+findable instances: d(start) - success_distance_m, with d the ground-truth distance
+(datagen/world/geodesic.py) to them.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from datagen.world.categories import TARGET_CATEGORIES
+from datagen.world.geodesic import findable_distance_maps as findable_gt
+from datagen.world.geodesic import findable_ids, target_distance_maps
+from datagen.world.houses import SPLIT_SEEDS, generate_house_with_topdown, house_seed
+from datagen.world.scene import Scene
+from datagen.world.topdown import TopDownMaps
+from datagen.explore.mapper import MapperConfig
+
+
+@dataclass(frozen=True)
+class SuiteConfig:
+    split: str = "test"
+    first_house: int = 0
+    num_houses: int = 20  # 60 episodes: make eval (all 12 rows) in about 25 min on 2 cores
+    episodes_per_house: int = 3
+    seed: int = 0
+    success_distance_m: float = 1.0
+    min_start_margin_m: float = 1.0
+    max_steps: int = 500
+    min_band_overlap_m: float = 0.1  # a findable goal object reaches this far into the semantic band
+
+    def __post_init__(self) -> None:
+        if self.split not in SPLIT_SEEDS:
+            raise ValueError(f"unknown split {self.split!r}; expected one of {list(SPLIT_SEEDS)}")
+        if self.split == "train":
+            raise ValueError("episodes on training houses would not measure unseen environments; use 'test' or 'val'")
+        if self.num_houses < 1 or self.episodes_per_house < 1 or self.first_house < 0:
+            raise ValueError("need num_houses >= 1, episodes_per_house >= 1, first_house >= 0")
+        if self.success_distance_m <= 0 or self.min_start_margin_m < 0 or self.max_steps < 1:
+            raise ValueError("need success_distance_m > 0, min_start_margin_m >= 0, max_steps >= 1")
+        if self.min_band_overlap_m < 0:
+            raise ValueError(f"min_band_overlap_m must be >= 0, got {self.min_band_overlap_m}")
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    episode_id: int
+    house_seed: int
+    goal: str
+    start: tuple[float, float, float]  # x_m, y_m, heading_deg
+    geodesic_m: float  # l of SPL: start to the success region
+
+    @classmethod
+    def from_json(cls, d: dict) -> "EpisodeSpec":
+        return cls(int(d["episode_id"]), int(d["house_seed"]), str(d["goal"]), tuple(float(v) for v in d["start"]), float(d["geodesic_m"]))
+
+
+def load_house(seed: int) -> tuple[Scene, TopDownMaps, np.ndarray]:
+    """Scene, top-down maps and the (6, H, W) ground-truth distance of a procedural house."""
+    scene, td = generate_house_with_topdown(seed)
+    return scene, td, target_distance_maps(scene, td)
+
+
+def findable(scene: Scene, category: str, min_band_overlap_m: float, mapper: MapperConfig | None = None) -> list[int]:
+    """Object ids of `category` that reach >= min_band_overlap_m into the semantic band."""
+    return findable_ids(scene, category, (mapper or MapperConfig()).semantic_band_m, min_band_overlap_m)
+
+
+def findable_distance_maps(cfg: SuiteConfig, scene: Scene, td: TopDownMaps, gt: np.ndarray) -> np.ndarray:
+    """(6, H, W) ground-truth distance to the findable instances of each target (and what
+    they stand on, as datagen.world.geodesic.target_sources); inf where a category has none. A
+    category whose instances are all findable keeps its row of `gt`."""
+    return findable_gt(scene, td, MapperConfig().semantic_band_m, cfg.min_band_overlap_m, gt)
+
+
+def house_episodes(cfg: SuiteConfig, index: int, scene: Scene, td: TopDownMaps, gt: np.ndarray, next_goal: int) -> tuple[list[EpisodeSpec], int]:
+    """The episodes of house `index` of the suite (`gt`: its ground-truth distance to every
+    instance); goals continue the suite's cycle at `next_goal`; returns them and where the
+    cycle goes on."""
+    seed = house_seed(cfg.split, cfg.first_house + index)
+    rng = np.random.default_rng([cfg.seed, seed])
+    free = np.argwhere(td.traversable)
+    min_d = cfg.success_distance_m + cfg.min_start_margin_m
+    near = findable_distance_maps(cfg, scene, td, gt)
+    # a start: outside the success region of every instance, at least min_d from a findable one
+    start_ok = np.isfinite(near) & (near >= min_d) & (gt >= min_d)
+    usable = [t for t in range(len(TARGET_CATEGORIES)) if start_ok[t][td.traversable].any()]
+    out: list[EpisodeSpec] = []
+    if not usable:
+        return out, next_goal
+    for k in range(cfg.episodes_per_house):
+        n_t = len(TARGET_CATEGORIES)
+        t = next(k for k in ((next_goal + j) % n_t for j in range(n_t)) if k in usable)
+        next_goal = (t + 1) % n_t
+        d = near[t][free[:, 0], free[:, 1]]
+        ok = np.flatnonzero(start_ok[t][free[:, 0], free[:, 1]])
+        i = ok[rng.integers(len(ok))]
+        x, y = td.grid.cell_center_m(*free[i])
+        heading = float(rng.uniform(0.0, 360.0))
+        out.append(EpisodeSpec(index * cfg.episodes_per_house + k, seed, TARGET_CATEGORIES[t], (float(x), float(y), heading),
+                               float(d[i]) - cfg.success_distance_m))
+    return out, next_goal
+
+
+def make_episodes(cfg: SuiteConfig) -> list[EpisodeSpec]:
+    episodes: list[EpisodeSpec] = []
+    nxt = 0
+    for i in range(cfg.num_houses):
+        scene, td, gt = load_house(house_seed(cfg.split, cfg.first_house + i))
+        eps, nxt = house_episodes(cfg, i, scene, td, gt, nxt)
+        episodes += eps
+    return episodes
+
+
+def save_episodes(path: Path, cfg: SuiteConfig, episodes: list[EpisodeSpec]) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"suite": asdict(cfg), "episodes": [asdict(e) for e in episodes]}, indent=1))
+    return path
+
+
+def load_episodes(path: Path) -> tuple[SuiteConfig, list[EpisodeSpec]]:
+    try:
+        raw = json.loads(Path(path).read_text())
+        return SuiteConfig(**raw["suite"]), [EpisodeSpec.from_json(e) for e in raw["episodes"]]
+    except (OSError, KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"episode list {path}: {e}") from e

@@ -1,0 +1,77 @@
+"""The oracles of the evaluation: they read the world's ground truth, which the agent never
+sees. `OracleDistance` (the Oracle row: CF on the true distance map, an upper bound of what a
+perfect model gives) and `OracleDoorClassifier` (the door masks that DEF uses until a learned
+classifier is given).
+
+Both plug into the agent through its protocols (`navigator.agent.distance.DistanceSource`,
+`navigator.agent.doors.DoorClassifier`); only the evaluator builds them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from datagen.dataset.store import crop_gt
+from datagen.world.bins import DEFAULT_PARTITION_M
+from datagen.world.camera import CameraConfig, Pose, depth_to_points
+from datagen.world.categories import TARGET_CATEGORIES
+from datagen.world.topdown import GridSpec, TopDownMaps
+from navigator.agent.distance import Prediction
+
+
+class OracleDistance:
+    """The ground-truth distance maps of the house, cropped under the agent's local window
+    (the Oracle: CF on the true distance, an upper bound of what a perfect model gives)."""
+
+    def __init__(self, gt_m: np.ndarray, house_grid: GridSpec, local_size_cells: int = 240):
+        if gt_m.ndim != 3 or gt_m.shape[0] != len(TARGET_CATEGORIES):
+            raise ValueError(f"oracle GT must be (6, H, W), got {gt_m.shape}")
+        self.gt_m, self.grid, self.local_size_cells = gt_m, house_grid, local_size_cells
+        self.partition_m = DEFAULT_PARTITION_M
+
+    def crop(self, local_grid: GridSpec) -> np.ndarray:
+        c = self.grid.cell_size_m
+        if not math.isclose(local_grid.cell_size_m, c):
+            raise ValueError(f"local grid cell {local_grid.cell_size_m} m differs from the GT's {c} m")
+        return crop_gt(self.gt_m, local_grid.offset_in(self.grid), self.local_size_cells)
+
+    def predict(self, local_map: np.ndarray, local_grid: GridSpec) -> Prediction:
+        return Prediction(self.partition_m, self.crop(local_grid))
+
+
+class OracleDoorClassifier:
+    """1.0 when valid depth pixels of the frame land on a door opening of the world (its
+    floor polygon grown by `margin_cells`), else 0.0: the door is in view and not hidden
+    behind a wall, within the depth range.
+
+    `min_pixels` guards against a few grazing rays through a wall's edge."""
+
+    name = "oracle door masks"
+
+    def __init__(self, topdown: TopDownMaps, camera: CameraConfig | None = None, margin_cells: int = 2, min_pixels: int = 4):
+        if margin_cells < 0 or min_pixels < 1:
+            raise ValueError(f"need margin_cells >= 0 and min_pixels >= 1, got {margin_cells}, {min_pixels}")
+        self.grid = topdown.grid
+        self.camera = camera or CameraConfig()
+        doors = (topdown.door_ids >= 0).astype(np.uint8)
+        if margin_cells:
+            k = 2 * margin_cells + 1
+            doors = cv2.dilate(doors, np.ones((k, k), np.uint8))
+        self.doors = doors.astype(bool)
+        self.min_pixels = min_pixels
+
+    def __call__(self, rgb: np.ndarray | None, depth_m: np.ndarray, pose: Pose) -> float:
+        cam = self.camera
+        stride = cam.width_px // depth_m.shape[1]
+        valid = (depth_m >= cam.min_depth_m) & (depth_m <= cam.max_depth_m)
+        if not valid.any():
+            return 0.0
+        pts = depth_to_points(depth_m, pose, cam, stride)[valid]
+        r, c = self.grid.cell_index(pts[:, :2])
+        h, w = self.doors.shape
+        ok = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+        hits = int(self.doors[r[ok], c[ok]].sum())
+        return 1.0 if hits >= self.min_pixels else 0.0
