@@ -148,7 +148,11 @@ data-paper: $(STAMP)
 inspect: $(STAMP)
 	$(PY) -m datagen.dataset.inspect_store $(DATA_OUT) --png data/figures/samples_$(notdir $(DATA_OUT)).png
 
-test: $(STAMP)
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/lint-imports
+
+test: lint
 	$(PY) -m pytest -q -n 2 $(PYTEST_ARGS)
 
 clean-venv:

@@ -62,7 +62,7 @@ class ExportConfig:
         return {"format": EXPORT_FORMAT, "format_version": EXPORT_VERSION, **d}
 
     @classmethod
-    def from_json(cls, d: dict, where: str = "config.json") -> "ExportConfig":
+    def from_json(cls, d: dict, where: str = "config.json") -> ExportConfig:
         if d.get("format") != EXPORT_FORMAT:
             raise ValueError(f"{where}: not a distnav export (format = {d.get('format')!r})")
         if d.get("format_version") != EXPORT_VERSION:

@@ -8,7 +8,12 @@ import numpy as np
 import pytest
 
 from datagen.world.bins import (
-    DEFAULT_PARTITION_M, PAPER_PARTITIONS_M, bin_midpoints_m, class_weights, distance_to_bins, validate_partition,
+    DEFAULT_PARTITION_M,
+    PAPER_PARTITIONS_M,
+    bin_midpoints_m,
+    class_weights,
+    distance_to_bins,
+    validate_partition,
 )
 
 INF = math.inf

@@ -16,11 +16,11 @@ import pytest
 import zarr
 
 from datagen.dataset.generate import DataGenConfig, generate_shard, ground_truth, run
-from datagen.world.geodesic import findable_distance_maps, findable_ids, target_distance_maps
-from datagen.world.houses import generate_house_with_topdown, house_seed
 from datagen.dataset.inspect_store import bin_histograms, complete_indices, describe, sample_grid_png
 from datagen.dataset.store import FORMAT_VERSION, HouseGTCache, crop_gt, open_store, unpack_maps
 from datagen.explore.mapper import MapperConfig
+from datagen.world.geodesic import findable_distance_maps, findable_ids, target_distance_maps
+from datagen.world.houses import generate_house_with_topdown, house_seed
 
 TARGET_INDEX = {"chair": 0, "couch": 1, "potted plant": 2, "bed": 3, "toilet": 4, "tv": 5}
 

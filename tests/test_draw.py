@@ -5,9 +5,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from datagen.world.categories import CATEGORY_COLORS_RGB, semantic_index
 from datagen.world.draw import main as draw_main
 from datagen.world.draw import semantic_rgb
-from datagen.world.categories import CATEGORY_COLORS_RGB, semantic_index
 from datagen.world.houses import generate_house_with_topdown
 
 

@@ -4,8 +4,8 @@
 from __future__ import annotations
 
 import json
-from dataclasses import replace
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -183,9 +183,9 @@ def test_suite_config_validation():
 def test_a_navigator_band_other_than_the_suites_is_refused():
     """Findable goals assume the default semantic band: a navigator whose camera sits at
     1.2 m would be scored on episodes picked for another map."""
+    from datagen.explore.mapper import MapperConfig
     from datagen.world.camera import CameraConfig
     from navigator.agent.navigator import NavigatorConfig
-    from datagen.explore.mapper import MapperConfig
 
     nav = NavigatorConfig(mapper=MapperConfig(camera=CameraConfig(height_m=1.2)))
     with pytest.raises(ValueError, match=r"0\.25\.\.1\.21 m.*0\.25\.\.0\.89 m"):

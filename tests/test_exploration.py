@@ -13,7 +13,6 @@ import cv2
 import numpy as np
 import pytest
 
-from datagen.world.topdown import disk_kernel
 from datagen.explore.actions import MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT
 from datagen.explore.exploration import (
     CLOCKWISE_CORNERS,
@@ -25,6 +24,7 @@ from datagen.explore.exploration import (
 )
 from datagen.explore.frontier import frontier_mask
 from datagen.explore.planner import PlannerConfig
+from datagen.world.topdown import disk_kernel
 
 RADIUS_CELLS = 0.18 / 0.05 + 0.5
 

@@ -23,7 +23,15 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from datagen.world.categories import LABEL_WALL, NUM_SEMANTIC, TARGET_CATEGORIES, target_index
-from datagen.world.geodesic import corner_bridges, distance_map, fmm_distance, is_reachable, relax_into, target_distance_maps, target_sources
+from datagen.world.geodesic import (
+    corner_bridges,
+    distance_map,
+    fmm_distance,
+    is_reachable,
+    relax_into,
+    target_distance_maps,
+    target_sources,
+)
 from datagen.world.houses import generate_house_with_topdown
 from datagen.world.topdown import GridSpec, TopDownConfig, TopDownMaps, compute_topdown, object_footprint, traversable_from
 

@@ -9,16 +9,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from datagen.explore.actions import MOVE_FORWARD, STOP
+from datagen.explore.mapper import OBSTACLE
 from datagen.world.camera import Pose
 from datagen.world.categories import semantic_index, target_index
 from datagen.world.geodesic import target_distance_maps
 from datagen.world.simulator import SimConfig, Simulator
 from datagen.world.topdown import compute_topdown
-from datagen.explore.actions import MOVE_FORWARD, STOP
 from navigator.agent.navigator import Navigator, NavigatorConfig
-from navigator.eval.oracles import OracleDistance
-from datagen.explore.mapper import OBSTACLE
 from navigator.agent.targets import nearest_cell_m
+from navigator.eval.oracles import OracleDistance
 
 STAND = (-0.6, 1.58, 0.6, 2.0)  # x0, y0, x1, y1: a 1.2 x 0.42 x 0.5 m tv stand against the wall
 WALL = (-2.0, 2.0, 2.0, 2.12)  # 0.12 m thick, 2.5 m high, behind the stand

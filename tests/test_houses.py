@@ -8,7 +8,15 @@ import pytest
 from datagen.world.categories import LABEL_NAMES, TARGET_CATEGORIES, semantic_index
 from datagen.world.furniture import KINDS, surface_heights_m
 from datagen.world.geodesic import distance_map, target_sources
-from datagen.world.houses import SPLIT_SEEDS, HouseConfig, generate_house, generate_house_with_topdown, house, house_seed, split_of_seed
+from datagen.world.houses import (
+    SPLIT_SEEDS,
+    HouseConfig,
+    generate_house,
+    generate_house_with_topdown,
+    house,
+    house_seed,
+    split_of_seed,
+)
 from datagen.world.layout import PlanConfig
 from datagen.world.stats import cooccurrence_stats
 
@@ -32,7 +40,7 @@ def test_same_seed_same_house_bit_for_bit():
 
 def test_splits_are_disjoint_seed_ranges():
     ranges = sorted(SPLIT_SEEDS.values())
-    for (a0, a1), (b0, b1) in zip(ranges, ranges[1:]):
+    for (_a0, a1), (b0, _b1) in zip(ranges, ranges[1:]):
         assert a1 <= b0
     assert split_of_seed(house_seed("val", 3)) == "val"
     assert house("test", 0).meta["split"] == "test"

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
+from datagen.explore.mapper import EXPLORED, OBSTACLE, MapperConfig, SemanticMapper
 from datagen.world.camera import Pose, depth_to_points
 from datagen.world.categories import (
     NUM_MAP_CHANNELS,
@@ -25,7 +26,6 @@ from datagen.world.categories import (
 from datagen.world.houses import generate_house_with_topdown
 from datagen.world.simulator import MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, SimConfig, Simulator
 from datagen.world.topdown import compute_topdown, face_triangles, rasterize_triangles
-from datagen.explore.mapper import EXPLORED, OBSTACLE, MapperConfig, SemanticMapper
 
 C = 0.05  # cell size (m)
 N_GLOBAL, N_LOCAL = 480, 240

@@ -17,18 +17,24 @@ import torch.nn.functional as F
 from torch.utils.data import DataLoader
 
 import model.train.dataset as dataset_mod
+from datagen.dataset.store import HouseGTCache, StoreLayout, create_store, open_store, unpack_maps
+from datagen.explore.frontier import near_frontier_mask
 from datagen.world.bins import DEFAULT_PARTITION_M, PAPER_PARTITIONS_M, class_weights, distance_to_bins
 from datagen.world.categories import MAP_CHANNELS, TARGET_CATEGORIES
-from datagen.dataset.store import HouseGTCache, StoreLayout, create_store, open_store, unpack_maps
-from model.train.datamodule import DistanceDataModule
-from model.train.dataset import ShardSamples, list_shards, split_by_house
 from model.export import EXPORT_VERSION, ExportConfig, load_export, save_export
 from model.losses import (
-    bin_weights, bins_from_distance, confusion, confusion_metrics, masked_mean, regression_loss, weighted_ce_loss,
+    bin_weights,
+    bins_from_distance,
+    confusion,
+    confusion_metrics,
+    masked_mean,
+    regression_loss,
+    weighted_ce_loss,
 )
-from model.train.module import init_weights
 from model.network import DistanceUNet, ResBlock, UNetConfig
-from datagen.explore.frontier import near_frontier_mask
+from model.train.datamodule import DistanceDataModule
+from model.train.dataset import ShardSamples, list_shards, split_by_house
+from model.train.module import init_weights
 
 REPO = Path(__file__).resolve().parents[1]
 

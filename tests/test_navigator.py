@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 import pytest
 
+from datagen.explore.mapper import MapperConfig, SemanticMapper
 from datagen.world.bins import bin_midpoints_m
 from datagen.world.camera import CameraConfig, Pose
 from datagen.world.categories import (
@@ -35,14 +36,13 @@ from datagen.world.simulator import (
     Simulator,
 )
 from datagen.world.topdown import GridSpec
+from navigator.agent.distance import ModelDistance, Prediction
 from navigator.agent.navigator import Navigator, NavigatorConfig
 from navigator.agent.observation import parse_observation
-from navigator.agent.distance import ModelDistance, Prediction
-from navigator.eval.oracles import OracleDistance, OracleDoorClassifier
-from navigator.eval.episodes import SuiteConfig, load_house, make_episodes
-from datagen.explore.mapper import MapperConfig, SemanticMapper
-from navigator.eval.runner import run_episode
 from navigator.agent.strategies import TIE_M, sector_mask, select_goal
+from navigator.eval.episodes import SuiteConfig, load_house, make_episodes
+from navigator.eval.oracles import OracleDistance, OracleDoorClassifier
+from navigator.eval.runner import run_episode
 
 PARTITION = (1.0, 2.0, 4.0, 8.0, math.inf)
 CAM = CameraConfig()

@@ -14,10 +14,10 @@ import cv2
 import numpy as np
 import pytest
 
-from datagen.world.topdown import disk_kernel
 from datagen.explore.actions import MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT, Action
 from datagen.explore.frontier import frontier_mask, near_frontier_mask
 from datagen.explore.planner import FMMPlanner, PlannerConfig
+from datagen.world.topdown import disk_kernel
 
 RADIUS_CELLS = 0.18 / 0.05 + 0.5
 
@@ -212,7 +212,7 @@ def test_unreachable_goal_never_stops_and_fails():
     cfg = PlannerConfig(max_no_progress_steps=12)
     planner = FMMPlanner(cfg, shape=world.shape)
     sim = PointSim(world, (10.5, 10.5), 0.0)
-    for step in range(40):
+    for step in range(40):  # noqa: B007 (read after the loop)
         res = planner.plan(world, np.ones_like(world), goal, sim.rc, sim.heading_deg)
         assert not res.reachable and res.action != STOP and res.distance_m == math.inf
         if res.failed:
@@ -265,7 +265,7 @@ def test_invisible_wall_is_learned_by_collisions():
     sim = PointSim(world, (20.5, 10.5), 0.0)
     first_mark = None
     results = []
-    for step in range(400):
+    for _step in range(400):
         res = planner.plan(empty, empty, goal, sim.rc, sim.heading_deg)
         results.append(res)
         if res.action == STOP:

@@ -10,11 +10,21 @@ import pytest
 import trimesh
 
 from datagen.world.categories import (
-    LABEL_CEILING, LABEL_FLOOR, LABEL_NAMES, LABEL_OTHER, LABEL_WALL, label_index,
+    LABEL_CEILING,
+    LABEL_FLOOR,
+    LABEL_NAMES,
+    LABEL_OTHER,
+    LABEL_WALL,
+    label_index,
 )
 from datagen.world.scans import (
-    ScanFormatError, ScanImportConfig, load_category_map, load_labelled_mesh, load_matterport,
-    load_scan, normalize_category_name,
+    ScanFormatError,
+    ScanImportConfig,
+    load_category_map,
+    load_labelled_mesh,
+    load_matterport,
+    load_scan,
+    normalize_category_name,
 )
 from datagen.world.scene import Scene
 

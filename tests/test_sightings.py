@@ -9,11 +9,11 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-
-from datagen.world.simulator import SimConfig, Simulator
-from datagen.explore.actions import STOP
-from navigator.agent.navigator import Navigator, NavigatorConfig
 from test_goal_region import START, tv_room  # tests/ is on sys.path under pytest
+
+from datagen.explore.actions import STOP
+from datagen.world.simulator import SimConfig, Simulator
+from navigator.agent.navigator import Navigator, NavigatorConfig
 
 
 def unlabelled(obs):

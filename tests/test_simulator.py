@@ -357,7 +357,7 @@ def test_detector_confuses_only_similar_categories():
     seen = {c: set() for c in cats}
     for _ in range(200):
         out = det(sem, obj, depth)
-        for oid, (c, r0, c0, s, _) in enumerate(inst):
+        for _oid, (c, r0, c0, s, _) in enumerate(inst):
             patch = out[max(r0 - 1, 0) : r0 + s + 1, max(c0 - 1, 0) : c0 + s + 1]
             labels = set(np.unique(patch[patch >= 0]).tolist())
             assert len(labels) <= 1, f"one instance got several labels {labels}"

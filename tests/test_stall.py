@@ -8,14 +8,14 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from datagen.explore.exploration import CLOCKWISE_CORNERS, ExplorationObs, RandomExp
 from datagen.world.camera import Pose
 from datagen.world.houses import house_seed
 from datagen.world.simulator import SimConfig, Simulator
 from navigator.agent.navigator import Navigator, NavigatorConfig
-from navigator.eval.oracles import OracleDistance
-from navigator.eval.episodes import SuiteConfig, load_house, make_episodes
-from datagen.explore.exploration import CLOCKWISE_CORNERS, ExplorationObs, RandomExp
 from navigator.agent.stall import StallConfig, StallMonitor
+from navigator.eval.episodes import SuiteConfig, load_house, make_episodes
+from navigator.eval.oracles import OracleDistance
 
 CELL_M = 0.05
 CELLS_PER_M2 = round(1 / CELL_M**2)  # 400

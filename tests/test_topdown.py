@@ -14,10 +14,21 @@ import pytest
 from scipy import ndimage
 
 from datagen.world.categories import (
-    LABEL_CEILING, LABEL_OTHER, LABEL_WALL, NUM_SEMANTIC, SEMANTIC_CATEGORIES, semantic_index,
+    LABEL_CEILING,
+    LABEL_OTHER,
+    LABEL_WALL,
+    NUM_SEMANTIC,
+    SEMANTIC_CATEGORIES,
+    semantic_index,
 )
 from datagen.world.topdown import (
-    GridSpec, TopDownConfig, compute_topdown, disk_kernel, rasterize_triangles, solid_interior, traversable_from,
+    GridSpec,
+    TopDownConfig,
+    compute_topdown,
+    disk_kernel,
+    rasterize_triangles,
+    solid_interior,
+    traversable_from,
 )
 
 C = 0.05  # cell size (m)

@@ -20,11 +20,11 @@ import yaml
 
 import model.train.module as module_mod
 from datagen.world.bins import DEFAULT_PARTITION_M
+from model.export import load_export
+from model.train.cli import main
 from model.train.datamodule import DistanceDataModule
 from model.train.dataset import ShardSamples, list_shards
-from model.export import load_export
 from model.train.module import DistanceModel
-from model.train.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -236,7 +236,8 @@ def test_ddp_on_two_cpu_processes_trains_and_exports(tiny_model_store, tmp_path)
 
 
 def test_ablate_trains_each_variant_and_tabulates_its_export_metrics(tiny_model_store, tmp_path):
-    from model.train.ablate import main as ablate_main, variants
+    from model.train.ablate import main as ablate_main
+    from model.train.ablate import variants
 
     names = [n for n, _ in variants()]
     assert names == ["bins_1_2_4_8_inf", "bins_1_2_4_inf", "bins_1_2_inf", "bins_1_inf", "bins_2_4_8_12_inf", "regression"]

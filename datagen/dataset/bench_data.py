@@ -18,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.world.camera import Pose
 from datagen.dataset.generate import DataGenConfig, run
+from datagen.explore.mapper import SemanticMapper
+from datagen.world.camera import Pose
 from datagen.world.houses import generate_house_with_topdown
 from datagen.world.simulator import TURN_LEFT, SimConfig, Simulator
-from datagen.explore.mapper import SemanticMapper
 
 
 def frame_costs(frames: int = 200) -> dict[str, float]:

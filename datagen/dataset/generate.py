@@ -36,6 +36,19 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from datagen.dataset.store import (
+    StoreLayout,
+    check_config_matches,
+    complete_shards,
+    create_store,
+    open_store,
+    pack_map,
+    write_house_gt,
+    write_shard,
+)
+from datagen.explore.exploration import ExplorationObs, FrontierExp, FrontierExpConfig, RandomExp, RandomExpConfig
+from datagen.explore.mapper import MapperConfig, SemanticMapper
+from datagen.explore.planner import PlannerConfig
 from datagen.world.camera import Pose
 from datagen.world.geodesic import findable_distance_maps, target_distance_maps
 from datagen.world.houses import GENERATOR_VERSION, SPLIT_SEEDS, generate_house_with_topdown, house_seed
@@ -43,14 +56,6 @@ from datagen.world.scans import load_scan
 from datagen.world.scene import Scene
 from datagen.world.simulator import SimConfig, Simulator
 from datagen.world.topdown import TopDownMaps, compute_topdown
-from datagen.dataset.store import (
-    StoreLayout, check_config_matches, complete_shards, create_store, open_store, pack_map, write_house_gt,
-    write_shard,
-)
-from datagen.explore.exploration import ExplorationObs, FrontierExp, FrontierExpConfig, RandomExp, RandomExpConfig
-from datagen.explore.mapper import MapperConfig, SemanticMapper
-from datagen.explore.planner import PlannerConfig
-
 
 GT_TARGETS = ("findable", "all")
 

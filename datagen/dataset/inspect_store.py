@@ -19,10 +19,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from datagen.world.bins import DEFAULT_PARTITION_M, distance_to_bins  # noqa: E402
-from datagen.world.categories import CATEGORY_COLORS_RGB, NUM_SEMANTIC, TARGET_CATEGORIES  # noqa: E402
 from datagen.dataset.store import HouseGTCache, complete_shards, open_store, unpack_maps  # noqa: E402
 from datagen.explore.frontier import near_frontier_mask  # noqa: E402
+from datagen.world.bins import DEFAULT_PARTITION_M, distance_to_bins  # noqa: E402
+from datagen.world.categories import CATEGORY_COLORS_RGB, NUM_SEMANTIC, TARGET_CATEGORIES  # noqa: E402
 
 
 def complete_indices(root) -> np.ndarray:

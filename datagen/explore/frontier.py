@@ -10,8 +10,8 @@ few at 480 x 480, so callers recompute them every step instead of tracking chang
 
 from __future__ import annotations
 
-import numpy as np
 import cv2
+import numpy as np
 
 _CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 # cv2's precise distance transform is exact Euclidean but float32: a cell at exactly

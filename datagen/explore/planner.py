@@ -42,10 +42,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from datagen.world.topdown import disk_kernel
 from datagen.explore.actions import MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT
 from datagen.explore.planner_fields import FINE_NEAR_GOAL_M, GoalFields
 from datagen.explore.planner_state import Progress, WalkMarks, mask_bbox
+from datagen.world.topdown import disk_kernel
 
 
 @dataclass(frozen=True)

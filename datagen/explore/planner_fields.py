@@ -24,8 +24,8 @@ import math
 import cv2
 import numpy as np
 
-from datagen.world.geodesic import fmm_distance
 from datagen.explore.planner_state import Box, WalkMarks, dilation_kernel
+from datagen.world.geodesic import fmm_distance
 
 # How close to the goal (beyond the stop radius) a coarse field is never used: the STOP
 # rule and the last steps read the exact fine distance there.

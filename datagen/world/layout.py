@@ -322,7 +322,7 @@ def _connect(plan: Plan, rng: np.random.Generator, cfg: PlanConfig) -> bool:
         return a
 
     used = set()
-    for w, i, j, e in edges:
+    for _w, i, j, e in edges:
         if find(i) != find(j):
             op = _make_opening(i, j, e, rooms, rng, cfg, plan.wall_thickness_m, plan.wall_height_m)
             if op is None:
@@ -332,7 +332,7 @@ def _connect(plan: Plan, rng: np.random.Generator, cfg: PlanConfig) -> bool:
             used.add((i, j))
     if len({find(i) for i in range(len(rooms))}) != 1:
         return False
-    for w, i, j, e in edges:
+    for _w, i, j, e in edges:
         bath = "bathroom" in (rooms[i].room_type, rooms[j].room_type)
         if (i, j) not in used and not bath and rng.random() < cfg.extra_opening_probability:
             op = _make_opening(i, j, e, rooms, rng, cfg, plan.wall_thickness_m, plan.wall_height_m)

@@ -16,7 +16,12 @@ import numpy as np
 import trimesh
 
 from datagen.world.categories import (
-    LABEL_CEILING, LABEL_FLOOR, LABEL_NAMES, LABEL_OTHER, LABEL_WALL, NUM_SEMANTIC,
+    LABEL_CEILING,
+    LABEL_FLOOR,
+    LABEL_NAMES,
+    LABEL_OTHER,
+    LABEL_WALL,
+    NUM_SEMANTIC,
 )
 from datagen.world.scans_mp3d import HouseRegion, ScanFormatError
 from datagen.world.scene import Door, Room, Scene, SceneObject

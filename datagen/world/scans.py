@@ -51,15 +51,24 @@ from pathlib import Path
 import numpy as np
 
 from datagen.world.categories import LABEL_OTHER
-from datagen.world.scans_mp3d import (
-    House, PlyFaces, ScanFormatError, read_house, read_ply_faces, resolve_face_links,
-)
-from datagen.world.scene import Scene
 from datagen.world.scan_scenes import (
-    CategoryMap, LabelledMesh, ScanImportConfig, build_scenes, load_category_map,
+    CategoryMap,
+    LabelledMesh,
+    ScanImportConfig,
+    build_scenes,
+    load_category_map,
     normalize_category_name,
 )
+from datagen.world.scans_mp3d import (
+    House,
+    PlyFaces,
+    ScanFormatError,
+    read_house,
+    read_ply_faces,
+    resolve_face_links,
+)
 from datagen.world.scans_sidecar import MESH_SUFFIXES, default_sidecar_path, load_labelled_mesh
+from datagen.world.scene import Scene
 
 __all__ = [
     "CategoryMap", "ScanFormatError", "ScanImportConfig", "default_sidecar_path",

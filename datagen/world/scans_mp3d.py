@@ -133,7 +133,7 @@ def read_house(path: str | Path) -> House:
             )
 
         def num(i: int, name: str, cast: type = float):
-            return _field(path, lineno, kind, name, tok[i], cast)
+            return _field(path, lineno, kind, name, tok[i], cast)  # noqa: B023 (called in this iteration only)
 
         def box(i: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
             names = ("xlo", "ylo", "zlo", "xhi", "yhi", "zhi")

@@ -12,14 +12,20 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from datagen.world.categories import LABEL_OTHER
+from datagen.world.scan_scenes import (
+    CategoryMap,
+    LabelledMesh,
+    ScanImportConfig,
+    build_scenes,
+    is_int,
+    is_positive,
+    load_category_map,
+    normalize_category_name,
+)
 from datagen.world.scans_mp3d import (
     ScanFormatError,
 )
 from datagen.world.scene import Scene
-from datagen.world.scan_scenes import (
-    CategoryMap, LabelledMesh, ScanImportConfig, build_scenes, is_int, is_positive,
-    load_category_map, normalize_category_name,
-)
 
 __all__ = [
     "default_sidecar_path", "load_labelled_mesh",

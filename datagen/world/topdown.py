@@ -68,7 +68,7 @@ class GridSpec:
     cell_size_m: float
 
     @classmethod
-    def covering(cls, min_xy_m, max_xy_m, cell_size_m: float, margin_m: float = 0.0) -> "GridSpec":
+    def covering(cls, min_xy_m, max_xy_m, cell_size_m: float, margin_m: float = 0.0) -> GridSpec:
         """The lattice-aligned grid that covers a box plus a margin."""
         lo = np.floor((np.asarray(min_xy_m, float) - margin_m) / cell_size_m).astype(int)
         hi = np.ceil((np.asarray(max_xy_m, float) + margin_m) / cell_size_m).astype(int)
@@ -88,7 +88,7 @@ class GridSpec:
         cr = np.floor(self.to_cell(xy_m)).astype(int)
         return cr[..., 1], cr[..., 0]
 
-    def offset_in(self, other: "GridSpec") -> tuple[int, int]:
+    def offset_in(self, other: GridSpec) -> tuple[int, int]:
         """(rows, cols) from `other`'s origin to this grid's, in whole cells of the same
         size (both grids lattice-aligned): cell (r, c) here is (r + rows, c + cols) there."""
         c = self.cell_size_m

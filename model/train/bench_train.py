@@ -18,7 +18,6 @@ import torch
 from model.losses import bin_weights, bins_from_distance, weighted_ce_loss
 from model.network import DistanceUNet, UNetConfig
 
-
 CONTEXT = (2, 4, 8)  # model/configs/context.yaml
 
 

@@ -19,10 +19,16 @@ from datagen.world.bins import DEFAULT_PARTITION_M, validate_partition
 from datagen.world.categories import MAP_CHANNELS, TARGET_CATEGORIES
 from model.export import ExportConfig, load_export, save_export
 from model.losses import (
-    bin_weights, bins_from_distance, confusion, confusion_metrics, huber_error, masked_mean, target_seen, weighted_ce,
+    bin_weights,
+    bins_from_distance,
+    confusion,
+    confusion_metrics,
+    huber_error,
+    masked_mean,
+    target_seen,
+    weighted_ce,
 )
 from model.network import DistanceUNet, UNetConfig
-
 
 LR_SCHEDULES = ("constant", "cosine")
 

@@ -19,7 +19,6 @@ fall back to random exploration.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Protocol
 
@@ -29,7 +28,6 @@ import torch
 
 from datagen.world.bins import DEFAULT_PARTITION_M, bin_midpoints_m, distance_to_bins, validate_partition
 from datagen.world.categories import MAP_CHANNELS, TARGET_CATEGORIES
-from datagen.dataset.store import crop_gt
 from datagen.world.topdown import GridSpec
 
 BIN_VALUES = ("expected", "midpoint")
@@ -131,7 +129,7 @@ class ModelDistance:
         self.local_size_cells = int(config.local_size_cells)
 
     @classmethod
-    def from_export(cls, folder: str | Path, device: str = "cpu", **kwargs) -> "ModelDistance":
+    def from_export(cls, folder: str | Path, device: str = "cpu", **kwargs) -> ModelDistance:
         from model.export import load_export  # torch + safetensors only, no Lightning
 
         net, cfg = load_export(folder, device)

@@ -13,11 +13,9 @@ from __future__ import annotations
 
 from typing import Protocol
 
-import cv2
 import numpy as np
 
-from datagen.world.camera import CameraConfig, Pose, depth_to_points
-from datagen.world.topdown import TopDownMaps
+from datagen.world.camera import Pose
 
 
 class DoorClassifier(Protocol):

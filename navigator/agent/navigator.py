@@ -42,16 +42,16 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.world.camera import Pose
-from datagen.world.categories import NUM_SEMANTIC, TARGET_CATEGORIES, target_index
 from datagen.explore.actions import MOVE_FORWARD, STOP, TURN_LEFT
-from navigator.agent.distance import BIN_VALUES, DistanceSource, ModelDistance, Prediction, smooth_value
-from navigator.agent.doors import DoorClassifier
 from datagen.explore.exploration import ExplorationObs, FrontierExp, FrontierExpConfig, RandomExp, RandomExpConfig, stamp_disk
 from datagen.explore.frontier import near_frontier_mask
 from datagen.explore.mapper import EXPLORED, OBSTACLE, MapperConfig, SemanticMapper
-from navigator.agent.observation import parse_observation
 from datagen.explore.planner import FMMPlanner, PlannerConfig
+from datagen.world.camera import Pose
+from datagen.world.categories import NUM_SEMANTIC, TARGET_CATEGORIES, target_index
+from navigator.agent.distance import BIN_VALUES, DistanceSource, ModelDistance, Prediction, smooth_value
+from navigator.agent.doors import DoorClassifier
+from navigator.agent.observation import parse_observation
 from navigator.agent.stall import StallConfig, StallMonitor
 from navigator.agent.strategies import select_goal
 from navigator.agent.targets import add_votes, big_pieces, nearest_cell_m, plurality, support_region, trusted_cells
@@ -169,7 +169,7 @@ class Navigator:
 
     @classmethod
     def from_export(cls, folder: str | Path, strategy: str | None = None, config: NavigatorConfig | None = None,
-                    door_classifier: DoorClassifier | None = None, device: str = "cpu", bf16: bool = True) -> "Navigator":
+                    door_classifier: DoorClassifier | None = None, device: str = "cpu", bf16: bool = True) -> Navigator:
         """A navigator driven by an export; `strategy` overrides the config's (default "cf")."""
         cfg = config or NavigatorConfig()
         if strategy is not None and strategy != cfg.strategy:

@@ -27,13 +27,13 @@ from pathlib import Path
 
 import numpy as np
 
+from datagen.explore.mapper import MapperConfig
 from datagen.world.categories import TARGET_CATEGORIES
 from datagen.world.geodesic import findable_distance_maps as findable_gt
 from datagen.world.geodesic import findable_ids, target_distance_maps
 from datagen.world.houses import SPLIT_SEEDS, generate_house_with_topdown, house_seed
 from datagen.world.scene import Scene
 from datagen.world.topdown import TopDownMaps
-from datagen.explore.mapper import MapperConfig
 
 
 @dataclass(frozen=True)
@@ -70,7 +70,7 @@ class EpisodeSpec:
     geodesic_m: float  # l of SPL: start to the success region
 
     @classmethod
-    def from_json(cls, d: dict) -> "EpisodeSpec":
+    def from_json(cls, d: dict) -> EpisodeSpec:
         return cls(int(d["episode_id"]), int(d["house_seed"]), str(d["goal"]), tuple(float(v) for v in d["start"]), float(d["geodesic_m"]))
 
 

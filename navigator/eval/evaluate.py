@@ -32,7 +32,12 @@ from tqdm import tqdm
 from navigator.agent.navigator import NavigatorConfig
 from navigator.eval.episodes import EpisodeSpec, SuiteConfig, make_episodes, save_episodes
 from navigator.eval.report import (
-    paired_differences, summarize, table_i_markdown, table_iii_markdown, timing_markdown, write_report,
+    paired_differences,
+    summarize,
+    table_i_markdown,
+    table_iii_markdown,
+    timing_markdown,
+    write_report,
 )
 from navigator.eval.runner import METHODS, SEMANTICS, EvalConfig, Runs, _init_worker, figure_name, jobs, row_label, run_house
 

@@ -23,17 +23,17 @@ from pathlib import Path
 
 import numpy as np
 
+from datagen.explore.actions import STOP
+from datagen.explore.frontier import near_frontier_mask
+from datagen.explore.mapper import MapperConfig
 from datagen.world.bins import distance_to_bins
 from datagen.world.camera import Pose
 from datagen.world.categories import target_index
 from datagen.world.simulator import SimConfig, Simulator
-from datagen.explore.actions import STOP
-from navigator.agent.navigator import Navigator, NavigatorConfig
 from navigator.agent.distance import ModelDistance
-from navigator.eval.oracles import OracleDistance, OracleDoorClassifier
+from navigator.agent.navigator import Navigator, NavigatorConfig
 from navigator.eval.episodes import EpisodeSpec, SuiteConfig, findable_distance_maps, load_house
-from datagen.explore.frontier import near_frontier_mask
-from datagen.explore.mapper import MapperConfig
+from navigator.eval.oracles import OracleDistance, OracleDoorClassifier
 
 # row label -> navigator strategy; "Ours-*" use the export, "Oracle" the ground truth
 METHODS: dict[str, str] = {
@@ -125,11 +125,11 @@ def run_episode(nav: Navigator, sim: Simulator, spec: EpisodeSpec, gt: np.ndarra
     r, c = td.grid.cell_index(np.array([obs.pose.x_m, obs.pose.y_m]))
     d_end = float(gt[target_index(spec.goal), r, c])
     success = bool(stopped and d_end <= suite.success_distance_m)
-    l = spec.geodesic_m
-    spl = success * l / max(l, path_m) if l > 0 else float(success)
+    shortest_m = spec.geodesic_m
+    spl = success * shortest_m / max(shortest_m, path_m) if shortest_m > 0 else float(success)
     return {
         "episode_id": spec.episode_id, "house_seed": spec.house_seed, "goal": spec.goal, "success": success,
-        "spl": float(spl), "steps": steps, "path_m": round(path_m, 3), "geodesic_m": l, "stopped": stopped,
+        "spl": float(spl), "steps": steps, "path_m": round(path_m, 3), "geodesic_m": shortest_m, "stopped": stopped,
         "final_distance_m": d_end if math.isfinite(d_end) else None, "collisions": nav.collisions,
         "seconds": round(time.perf_counter() - t0, 3),
     }
