@@ -1,39 +1,59 @@
-# distnav — every user-facing job is a target here. `make help` lists them.
+# distnav: every user job is a `distnav <job>` command (navigator/cli.py) configured by a YAML;
+# the targets here are thin aliases of them. `make help` lists the targets, `distnav --help`
+# the jobs and `distnav <job> --help` every setting with its default and unit.
 # A CUDA user overrides the torch wheel:  make install TORCH_SPEC="torch==2.13.0 --index-url <cuda index>"
 PYTHON      ?= python3
 VENV        ?= .venv
 TORCH_SPEC  ?= torch==2.13.0
 PY          := $(VENV)/bin/python
+DISTNAV     ?= $(VENV)/bin/distnav
 STAMP       := $(VENV)/.distnav-installed
-SPLIT       ?= train
-HOUSES      ?= 4
-TARGET      ?= chair
-OUT         ?= data/figures
+WORKERS     ?= 2
 PYTEST_ARGS ?=
 
-WORKERS     ?= 2
-DATA_OUT    ?= data/datasets/default
+# make data:   DATA= a name in datagen/configs/ or a YAML path (its `out:` names the store)
+DATA        ?= default
+# make train:  CONFIG= one YAML or a chain of them, in order; the run is the last one's name
+CONFIG      ?= model/configs/default.yaml
+TRAIN_ARGS  ?=
+# make eval:   SUITE= a name in navigator/configs/ or a YAML of the evaluator's settings;
+#              EXPORT= an export folder (default: the evaluator's, the shipped data/exports/shipped)
+SUITE       ?= default
+EXPORT      ?=
+EVAL_ARGS   ?=
+# make inspect: STORE= a store folder
+STORE       ?= data/datasets/default
+# make bench:  BENCH= world | data | train | nav | all
+BENCH       ?= all
+# make draw / make demo
+SPLIT       ?= train
+INDEX       ?= 0
+TARGET      ?= chair
+OUT         ?= data/figures
+ABLATE_ARGS ?=
 
-.PHONY: help install demo draw stats bench bench-world bench-data bench-train bench-nav data data-paper data-extra inspect train train-more train-extra train-context train-unseen ablate eval eval-ablation test clean-venv
+yaml_of = $(if $(filter %.yaml %.yml,$(1)),$(1),$(2)/$(1).yaml)
+RUN := $(basename $(notdir $(lastword $(CONFIG))))
+
+.PHONY: help install lint test smoke demo data inspect train eval ablate bench draw stats reproduce clean clean-venv
 
 help:
-	@echo "make demo        the whole pipeline, small (6 min on 2 cores once installed): houses drawn, data, training, evaluation, report"
-	@echo "make draw        draw one house (SPLIT=, INDEX=, TARGET=) to $(OUT)/"
-	@echo "make stats       co-occurrence statistics over 200 procedural houses"
-	@echo "make data        the default training dataset -> $(DATA_OUT) (WORKERS=$(WORKERS))"
-	@echo "make data-paper  the paper-scale dataset (1.2 M samples; see README for time and disk)"
-	@echo "make inspect     metadata, bin histograms and a PNG of samples of $(DATA_OUT)"
-	@echo "make train       train the default model on $(DATA_OUT) (CPU, about an hour) and export it"
-	@echo "make train-more  resume the newest data/runs/default last.ckpt for a second cosine cycle to 8,000 steps (another hour), export it"
-	@echo "make data-extra  a second store: 60,000 samples of train houses 600-1799 (about 25 min)"
-	@echo "make train-extra resume the newest data/runs/long last.ckpt on both stores to 12,000 steps (another hour), export it"
-	@echo "make train-context  fine-tune train-extra's model with the context blocks (a 309-cell field, 3,000 steps, an hour), export it"
-	@echo "make train-unseen   fine-tune train-context's model with the loss on targets not yet on the map (2,400 steps, 45 min), export it"
-	@echo "make ablate      the five partitions and the regression variant, one table"
-	@echo "make eval        score every method on the default test suite (60 episodes) with $(EXPORT) (about 25 min)"
-	@echo "make eval-ablation  Ours-CF with every export of make ablate (table III)"
-	@echo "make bench       world, data-generation and training benchmarks"
-	@echo "make test        create the environment if needed and run the test suite"
+	@echo "make install     the environment in $(VENV) (CPU torch, the package editable, test and ray extras)"
+	@echo "make lint        ruff and the import layers (lint-imports)"
+	@echo "make test        lint, then the test suite (what CI runs; creates the environment if needed)"
+	@echo "make smoke       the pipeline in about a minute: tiny data, 2 training steps, resume, export, 2 episodes -> data/smoke/"
+	@echo "make demo        the whole pipeline, small (6 min on 2 cores once installed): houses drawn, data, training, evaluation, report -> data/demo/"
+	@echo "make data        a training store (DATA=$(DATA): datagen/configs/<name>.yaml or a YAML; WORKERS=$(WORKERS))"
+	@echo "make inspect     metadata, bin histograms and a PNG of samples of STORE=$(STORE)"
+	@echo "make train       train and export (CONFIG=$(CONFIG)) -> data/runs/<run>/, data/exports/<run>/ (<run>: the YAML's name)"
+	@echo "make eval        score the methods (SUITE=$(SUITE): navigator/configs/<name>.yaml or a YAML; EXPORT= default data/exports/shipped)"
+	@echo "make ablate      the five partitions and the regression variant, one table -> data/ablate/"
+	@echo "make bench       benchmarks (BENCH=$(BENCH): world | data | train | nav | all) -> data/bench/"
+	@echo "make draw        draw one house (SPLIT=$(SPLIT), INDEX=$(INDEX), TARGET=$(TARGET)) -> $(OUT)/"
+	@echo "make stats       co-occurrence statistics over 200 procedural houses -> data/stats/"
+	@echo "make reproduce   the shipped export's recipe, one config chain (about 5 h on 2 cores) -> data/exports/context/"
+	@echo "make clean       delete the generated outputs under data/ (everything git ignores there)"
+	@echo "make clean-venv  delete the environment"
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -44,116 +64,96 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-# The main job on the built-in world, small, every stage once (rebuilds data/demo/):
-# houses drawn, a dataset made and inspected, a model trained and exported, episodes scored.
-DEMO_HOUSES ?= 40
-demo: $(STAMP)
-	rm -rf data/demo
-	$(PY) -m datagen.world.draw --split $(SPLIT) --count 2 --target $(TARGET) --out data/demo/figures
-	$(PY) -m datagen.dataset.generate --out data/demo/dataset --num-shards $(DEMO_HOUSES) --episodes-per-shard 2 --workers $(WORKERS)
-	$(PY) -m datagen.dataset.inspect_store data/demo/dataset --png data/demo/figures/samples.png --target $(TARGET)
-	$(PY) -m model.train.cli fit --config model/configs/demo.yaml
-	$(PY) -m navigator.eval.evaluate --export data/demo/export --out data/demo/eval --houses 4 --episodes-per-house 1 \
-		--methods RandomExp FrontierExp Ours-CF Oracle --semantics detector --figures 1 --workers $(WORKERS)
-	@echo "[demo] report: data/demo/eval/report.md  figures: data/demo/figures/ data/demo/eval/figures/"
-
-INDEX ?= 0
-draw: $(STAMP)
-	$(PY) -m datagen.world.draw --split $(SPLIT) --index $(INDEX) --target $(TARGET) --out $(OUT)
-
-stats: $(STAMP)
-	$(PY) -m datagen.world.stats --houses 200
-
-bench: bench-world bench-data bench-train bench-nav
-
-bench-world: $(STAMP)
-	$(PY) -m datagen.world.bench_world
-
-bench-data: $(STAMP)
-	$(PY) -m datagen.dataset.bench_data
-
-bench-train: $(STAMP)
-	$(PY) -m model.train.bench_train --store $(DATA_OUT)
-
-bench-nav: $(STAMP)
-	$(PY) -m navigator.eval.bench_nav --export $(EXPORT)
-
-TRAIN_ARGS ?=
-train: $(STAMP)
-	$(PY) -m model.train.cli fit --config model/configs/default.yaml $(TRAIN_ARGS)
-
-# Continued runs: each finds the newest last.ckpt of the run before it (into $$ckpt) or stops
-# and says what to run first; $(1) the run folder under data/runs, $(2) the make target that
-# makes it. The config chains: each run's YAML is given after those of the runs before.
-newest_last_ckpt = ckpt=$$(ls -t data/runs/$(1)/tb/version_*/checkpoints/last.ckpt 2>/dev/null | head -n 1); \
-	test -n "$$ckpt" || { echo "$@: no data/runs/$(1)/tb/version_*/checkpoints/last.ckpt: run make $(2) first" >&2; exit 1; }
-need_extra_store = test -d "$(EXTRA_OUT)" || { echo "$@: no $(EXTRA_OUT): run make data-extra first" >&2; exit 1; }
-MORE_CONFIGS := --config model/configs/default.yaml --config model/configs/continue.yaml
-EXTRA_CONFIGS := $(MORE_CONFIGS) --config model/configs/extra.yaml
-
-# A second cosine cycle to 8,000 steps from make train's last checkpoint (model/configs/continue.yaml)
-train-more: $(STAMP)
-	@$(call newest_last_ckpt,default,train); \
-	echo "[train-more] resuming $$ckpt"; \
-	$(PY) -m model.train.cli fit $(MORE_CONFIGS) --ckpt_path "$$ckpt" $(TRAIN_ARGS)
-
-# More data (optional, after train-more): 60,000 samples of train houses 600-1799 (about 25 min)
-# (model/configs/extra.yaml names this path)
-EXTRA_OUT := data/datasets/extra_h600_1799
-data-extra: $(STAMP)
-	$(PY) -m datagen.dataset.generate --out $(EXTRA_OUT) --first-house 600 --num-shards 1200 --episodes-per-shard 2 --seed 1 --workers $(WORKERS)
-
-# A third cosine cycle to 12,000 steps on both stores from train-more's last checkpoint (model/configs/extra.yaml)
-train-extra: $(STAMP)
-	@$(call newest_last_ckpt,long,train-more); \
-	$(need_extra_store); \
-	echo "[train-extra] resuming $$ckpt"; \
-	$(PY) -m model.train.cli fit $(EXTRA_CONFIGS) --ckpt_path "$$ckpt" $(TRAIN_ARGS)
-
-# The wider view (model/configs/context.yaml): a fresh run of the network with context blocks,
-# its other weights from train-extra's last checkpoint; exported to data/exports/context
-train-context: $(STAMP)
-	@$(call newest_last_ckpt,extra,train-extra); \
-	$(need_extra_store); \
-	echo "[train-context] initialising from $$ckpt"; \
-	$(PY) -m model.train.cli fit $(EXTRA_CONFIGS) --config model/configs/context.yaml --model.init_from "$$ckpt" $(TRAIN_ARGS)
-
-# The loss on what the navigator asks (model/configs/unseen.yaml): the pairs whose target is
-# not on the map yet, fine-tuned from train-context's last checkpoint; exported to data/exports/unseen
-train-unseen: $(STAMP)
-	@$(call newest_last_ckpt,context,train-context); \
-	$(need_extra_store); \
-	echo "[train-unseen] initialising from $$ckpt"; \
-	$(PY) -m model.train.cli fit $(EXTRA_CONFIGS) --config model/configs/context.yaml --config model/configs/unseen.yaml --model.init_from "$$ckpt" $(TRAIN_ARGS)
-
-ABLATE_ARGS ?=
-ablate: $(STAMP)
-	$(PY) -m model.train.ablate --config model/configs/default.yaml --out data/ablate $(ABLATE_ARGS)
-
-EXPORT   ?= data/exports/default
-EVAL_ARGS ?=
-eval: $(STAMP)
-	$(PY) -m navigator.eval.evaluate --export $(EXPORT) --out data/eval/default --workers $(WORKERS) $(EVAL_ARGS)
-
-eval-ablation: $(STAMP)
-	$(PY) -m navigator.eval.evaluate --export $(EXPORT) --out data/eval/ablation --workers $(WORKERS) \
-		--methods Ours-CF --semantics detector --figures 0 --ablation $(wildcard data/ablate/*/export) $(EVAL_ARGS)
-
-data: $(STAMP)
-	$(PY) -m datagen.dataset.generate --out $(DATA_OUT) --workers $(WORKERS)
-
-data-paper: $(STAMP)
-	$(PY) -m datagen.dataset.generate --config datagen/configs/paper.json --out data/datasets/paper --workers $(WORKERS)
-
-inspect: $(STAMP)
-	$(PY) -m datagen.dataset.inspect_store $(DATA_OUT) --png data/figures/samples_$(notdir $(DATA_OUT)).png
-
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/lint-imports
 
 test: lint
 	$(PY) -m pytest -q -n 2 $(PYTEST_ARGS)
+
+# Every stage once, in seconds (rebuilds data/smoke/): a store of 2 houses, 2 training steps,
+# a resume from the last checkpoint to step 3, an export of that checkpoint, 2 episodes.
+SMOKE_CKPT := data/smoke/runs/checkpoints/last.ckpt
+smoke: $(STAMP)
+	rm -rf data/smoke
+	$(DISTNAV) data --config datagen/configs/smoke.yaml --workers $(WORKERS)
+	$(DISTNAV) train --config model/configs/smoke.yaml
+	$(DISTNAV) train --config model/configs/smoke.yaml --trainer.max_steps=3 --ckpt_path $(SMOKE_CKPT)
+	$(DISTNAV) export $(SMOKE_CKPT) data/smoke/export --limit-val-batches 1 --precision 32-true
+	$(DISTNAV) eval --config navigator/configs/smoke.yaml --workers $(WORKERS)
+	@echo "[smoke] done: data/smoke/ (store, runs, export, eval/report.md)"
+
+# The main job on the built-in world, small, every stage once (rebuilds data/demo/):
+# houses drawn, a dataset made and inspected, a model trained and exported, episodes scored.
+demo: $(STAMP)
+	rm -rf data/demo
+	$(DISTNAV) draw --split $(SPLIT) --count 2 --target $(TARGET) --out data/demo/figures
+	$(DISTNAV) data --config datagen/configs/demo.yaml --workers $(WORKERS)
+	$(DISTNAV) inspect data/demo/dataset --png data/demo/figures/samples.png --target $(TARGET)
+	$(DISTNAV) train --config model/configs/demo.yaml
+	$(DISTNAV) eval --config navigator/configs/demo.yaml --workers $(WORKERS)
+	@echo "[demo] report: data/demo/eval/report.md  figures: data/demo/figures/ data/demo/eval/figures/"
+
+data: $(STAMP)
+	$(DISTNAV) data --config $(call yaml_of,$(DATA),datagen/configs) --workers $(WORKERS)
+
+inspect: $(STAMP)
+	$(DISTNAV) inspect $(STORE) --png data/figures/samples_$(notdir $(STORE)).png
+
+train: $(STAMP)
+	$(DISTNAV) train $(foreach c,$(CONFIG),--config $(c)) $(TRAIN_ARGS)
+	@echo "[train] run data/runs/$(RUN)/, export data/exports/$(RUN)/ (as the YAML's trainer.default_root_dir and export_dir say)"
+
+eval: $(STAMP)
+	$(DISTNAV) eval --config $(call yaml_of,$(SUITE),navigator/configs) $(if $(EXPORT),--export $(EXPORT)) --workers $(WORKERS) $(EVAL_ARGS)
+
+ablate: $(STAMP)
+	$(DISTNAV) ablate --train-config $(CONFIG) --out data/ablate $(ABLATE_ARGS)
+
+bench: $(STAMP)
+	$(DISTNAV) bench $(BENCH)
+
+draw: $(STAMP)
+	$(DISTNAV) draw --split $(SPLIT) --index $(INDEX) --target $(TARGET) --out $(OUT)
+
+stats: $(STAMP)
+	$(DISTNAV) stats --houses 200
+
+# The recipe of the shipped export (data/exports/shipped/TRAINING.md) as one config chain:
+# each training stage's YAMLs are those of the stage before plus its own (the header of
+# model/configs/context.yaml says what each adds):
+#   1. distnav data --config datagen/configs/default.yaml                  -> data/datasets/default
+#   2. distnav train --config default.yaml                                 -> data/runs/default
+#   3. distnav train ... default continue --ckpt_path <2's last.ckpt>      -> data/runs/continue (resumed)
+#   4. distnav data --config datagen/configs/extra.yaml                    -> data/datasets/extra
+#   5. distnav train ... default continue extra --ckpt_path <3's last.ckpt> -> data/runs/extra (resumed)
+#   6. distnav train ... default continue extra context --model.init_from <5's last.ckpt>
+#                                                                          -> data/runs/context, data/exports/context
+# A stage whose export exists is done and skipped (delete data/exports/<run> to redo it); a
+# store resumes by itself. It never writes data/exports/shipped: compare with it, copy by hand.
+CHAIN := default continue extra context
+chain = $(foreach c,$(wordlist 1,$(1),$(CHAIN)),--config model/configs/$(c).yaml)
+# the newest last.ckpt of run $(1) into $$ckpt, or stop naming the stage that makes it
+last_ckpt = ckpt=$$(ls -t data/runs/$(1)/tb/version_*/checkpoints/last.ckpt 2>/dev/null | head -n 1); \
+	test -n "$$ckpt" || { echo "$@: no data/runs/$(1)/tb/version_*/checkpoints/last.ckpt: the $(1) stage did not finish" >&2; exit 1; }
+# a stage is done when its export exists
+done = test -f data/exports/$(1)/config.json && echo "[reproduce] $(1): data/exports/$(1) exists, skipped"
+reproduce: $(STAMP)
+	$(DISTNAV) data --config datagen/configs/default.yaml --workers $(WORKERS)
+	@$(call done,default) || $(DISTNAV) train $(call chain,1) $(TRAIN_ARGS)
+	@$(call done,continue) || { $(call last_ckpt,default); \
+		$(DISTNAV) train $(call chain,2) --ckpt_path "$$ckpt" $(TRAIN_ARGS); }
+	$(DISTNAV) data --config datagen/configs/extra.yaml --workers $(WORKERS)
+	@$(call done,extra) || { $(call last_ckpt,continue); \
+		$(DISTNAV) train $(call chain,3) --ckpt_path "$$ckpt" $(TRAIN_ARGS); }
+	@$(call done,context) || { $(call last_ckpt,extra); \
+		$(DISTNAV) train $(call chain,4) --model.init_from "$$ckpt" $(TRAIN_ARGS); }
+	@echo "[reproduce] data/exports/context: compare it with data/exports/shipped (make eval SUITE=val EXPORT=data/exports/context)"
+
+# Generated outputs are what git ignores under data/ (.gitignore keeps the shipped export,
+# data/README.md and the quoted evaluation reports tracked).
+clean:
+	git clean -fdX -- data/
 
 clean-venv:
 	rm -rf $(VENV)

@@ -1,12 +1,14 @@
 """Exported models: a folder with `config.json` and `model.safetensors` (no pickle).
 
     save_export(net, "data/exports/default", partition_m=(1, 2, 4, 8, inf), metrics={...})
-    net, cfg = load_export("data/exports/default")      # no Lightning needed
+    net, cfg = load_export("data/exports/shipped")      # no Lightning needed
 
 config.json holds everything needed to rebuild and use the network: format version, the
 architecture (UNetConfig), the distance partition (or regression with its maximum), the
-category and map-channel order, and the map and camera parameters the inputs were made
-with; plus provenance (training command, metrics) for the reader.
+category and map-channel order, the map and camera parameters the inputs were made with,
+and the spec of the distnav that saved it (datagen.spec); plus provenance (training
+command, metrics) for the reader. `load_export` compares the recorded spec and those fields
+(an export older than the recorded spec: the fields alone) with the running spec.
 """
 
 from __future__ import annotations
@@ -15,12 +17,13 @@ import json
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import torch
 from safetensors.torch import load_file, save_file
 
+from datagen.spec import SPEC, check_spec, spec_from_fields
 from datagen.world.bins import validate_partition
-from datagen.world.camera import CameraConfig
 from datagen.world.categories import MAP_CHANNELS, TARGET_CATEGORIES
 from model.network import DistanceUNet, UNetConfig
 
@@ -35,10 +38,11 @@ class ExportConfig:
     max_distance_m: float = 12.0  # regression: predictions are in [0, max]
     target_categories: tuple[str, ...] = TARGET_CATEGORIES
     map_channels: tuple[str, ...] = MAP_CHANNELS
-    cell_size_m: float = 0.05
-    local_size_cells: int = 240
-    frontier_radius_m: float = 1.0
-    camera: dict = field(default_factory=lambda: asdict(CameraConfig()))
+    cell_size_m: float = SPEC.map.cell_size_m
+    local_size_cells: int = SPEC.map.local_size_cells
+    frontier_radius_m: float = SPEC.map.frontier_radius_m  # the B_exp of the training loss
+    camera: dict = field(default_factory=lambda: asdict(SPEC.camera))
+    spec: dict | None = field(default_factory=SPEC.to_json)  # None: an export older than the recorded spec
     provenance: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -53,12 +57,30 @@ class ExportConfig:
             raise ValueError("network num_targets does not match target_categories")
         if self.network.in_channels != len(self.map_channels):
             raise ValueError("network in_channels does not match map_channels")
+        if self.spec is not None and not isinstance(self.spec, dict):
+            raise ValueError(f"spec must be a dict (datagen.spec.Spec.to_json), got {type(self.spec).__name__}")
+
+    def spec_fields(self) -> dict[str, Any]:
+        """The export's own map, category and camera fields, by their dotted path in the spec
+        (the frontier radius is a training setting, not checked)."""
+        return {
+            "map.cell_size_m": self.cell_size_m, "map.local_size_cells": self.local_size_cells,
+            "categories.targets": list(self.target_categories), "categories.map_channels": list(self.map_channels),
+            **{f"camera.{k}": v for k, v in self.camera.items()},
+        }
+
+    def check_spec(self, where: str) -> None:
+        """ValueError naming `where` and every field where this export and the running spec differ."""
+        fields = self.spec_fields()
+        check_spec(self.spec if self.spec is not None else spec_from_fields(fields), where, fields=fields)
 
     def to_json(self) -> dict:
         d = asdict(self)
         if not d["network"]["context_dilations"]:  # a plain UNet: the config.json older readers know
             del d["network"]["context_dilations"]
         d["partition_m"] = None if self.partition_m is None else [("inf" if math.isinf(e) else e) for e in self.partition_m]
+        if d["spec"] is None:
+            del d["spec"]
         return {"format": EXPORT_FORMAT, "format_version": EXPORT_VERSION, **d}
 
     @classmethod
@@ -77,8 +99,8 @@ class ExportConfig:
                 network=net, partition_m=part, max_distance_m=float(d.get("max_distance_m", 12.0)),
                 target_categories=tuple(d["target_categories"]), map_channels=tuple(d["map_channels"]),
                 cell_size_m=float(d["cell_size_m"]), local_size_cells=int(d["local_size_cells"]),
-                frontier_radius_m=float(d.get("frontier_radius_m", 1.0)), camera=dict(d.get("camera", {})),
-                provenance=dict(d.get("provenance", {})),
+                frontier_radius_m=float(d.get("frontier_radius_m", SPEC.map.frontier_radius_m)), camera=dict(d.get("camera", {})),
+                spec=d.get("spec"), provenance=dict(d.get("provenance", {})),
             )
         except (KeyError, TypeError, ValueError) as e:
             raise ValueError(f"{where}: {e}") from e
@@ -107,6 +129,7 @@ def load_export(folder: str | Path, device: str | torch.device = "cpu") -> tuple
     except json.JSONDecodeError as e:
         raise ValueError(f"{cfg_path}: not valid JSON ({e})") from e
     cfg = ExportConfig.from_json(raw, str(cfg_path))
+    cfg.check_spec(str(cfg_path))
     net = DistanceUNet(cfg.network)
     state = load_file(str(w_path), device=str(device))
     own = net.state_dict()

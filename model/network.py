@@ -9,9 +9,10 @@ concatenate the same-level feature map, and a 1x1 head with n_b x n_T channels, 
 for the regression variant (metres). A plain nn.Module: no Lightning here, so the navigator
 loads it from an export without training dependencies.
 
-Receptive field. This UNet alone sees 85 x 85 cells (4.2 m; 98 % of an output's input
-gradient comes from within 1 m of the cell): too little to tell a frontier 4 m from a
-tv from one 8 m from it. `context_dilations` adds, at the 1/8 level, one residual block
+Receptive field. This UNet alone sees 85 x 85 cells (4.2 m), and a trained one draws
+most of an output's input gradient from much closer than that
+(reports/2026-12-13-context-blocks.md): too little to tell a frontier 4 m from a tv from
+one 8 m from it. `context_dilations` adds, at the 1/8 level, one residual block
 per dilation (a 3 x 3 convolution of that dilation, then a 1 x 1 one): (2, 4, 8) widens
 the field to 309 cells: a cell near the map's centre sees the whole 240-cell map, a corner
 cell 150 x 150 cells (7.5 m) of it; for 18 % more arithmetic (5.9 against
@@ -35,8 +36,9 @@ class UNetConfig:
     in_channels: int = 17
     num_targets: int = 6
     num_bins: int = 5  # 0: the regression variant (one channel per target, in metres)
-    # 16 trains at a useful speed on a CPU (a few samples/s with bf16 + channels_last) and
-    # has ~0.5 M parameters, a 2 MB export; 32 is 3-4x slower for the same data.
+    # 16 trains at a useful speed on a CPU (bf16 + channels_last) and has ~0.5 M
+    # parameters, a 2 MB export; 32 is several times slower for the same data
+    # (`distnav bench train`).
     width: int = 16
     context_dilations: tuple[int, ...] = ()  # residual dilated blocks at 1/8, e.g. (2, 4, 8)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+import yaml
 
 from datagen.world.categories import CATEGORY_COLORS_RGB, semantic_index
 from datagen.world.draw import main as draw_main
@@ -19,6 +20,9 @@ def test_draw_command_writes_png(tmp_path, capsys):
     assert img is not None and img.shape[1] > 2 * img.shape[0]  # three panels side by side
     assert img.std() > 10  # not a blank canvas
     assert str(path) in capsys.readouterr().out
+    # the resolved settings beside the PNGs, readable as --config
+    saved = yaml.safe_load((tmp_path / "config.yaml").read_text())
+    assert saved == {"split": "val", "index": 2, "count": 1, "target": "bed", "out": str(tmp_path)}
 
 
 def test_semantic_picture_colours_each_category():

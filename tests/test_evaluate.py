@@ -250,6 +250,12 @@ def test_evaluate_writes_report_results_and_figures(eval_runs):
     assert (figs / f"{stem}.mp4").stat().st_size > 0 and (figs / f"{stem}.png").stat().st_size > 0
     assert sorted(p.name for p in figs.iterdir()) == [f"{stem}.mp4", f"{stem}.png"]  # figures=1: one episode
     assert "Distance prediction during navigation (table I)" in md
+    # table IV: Ours-CF's per-step stages from its step records, and the rest of the wall clock
+    tm = data["timing_ms"]
+    assert list(tm) == ["semantic mapping", "distance prediction", "goal selection", "planning", "total", "simulator + evaluator"]
+    assert all(tm[k] > 0 for k in ("semantic mapping", "distance prediction", "goal selection", "planning"))
+    assert tm["total"] == pytest.approx(sum(list(tm.values())[:4])) and tm["simulator + evaluator"] > 0
+    assert "## Timing (table IV)" in md
     setup = md.split("## Setup")[1].split("##")[0]
     assert ("smoothed with a 0.5 m Gaussian; FrontierExp for 50 steps when the explored area grew < 1 m^2 in 50 steps; "
             "single-frame sightings of the goal verified") in setup

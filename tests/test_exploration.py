@@ -13,7 +13,6 @@ import cv2
 import numpy as np
 import pytest
 
-from datagen.explore.actions import MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT
 from datagen.explore.exploration import (
     CLOCKWISE_CORNERS,
     ExplorationObs,
@@ -24,6 +23,7 @@ from datagen.explore.exploration import (
 )
 from datagen.explore.frontier import frontier_mask
 from datagen.explore.planner import PlannerConfig
+from datagen.spec import MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT
 from datagen.world.topdown import disk_kernel
 
 RADIUS_CELLS = 0.18 / 0.05 + 0.5

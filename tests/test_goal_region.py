@@ -9,8 +9,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from datagen.explore.actions import MOVE_FORWARD, STOP
 from datagen.explore.mapper import OBSTACLE
+from datagen.spec import MOVE_FORWARD, STOP
 from datagen.world.camera import Pose
 from datagen.world.categories import semantic_index, target_index
 from datagen.world.geodesic import target_distance_maps

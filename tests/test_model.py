@@ -216,12 +216,12 @@ def test_init_weights_refuses_an_export_of_another_channel_or_target_order(tmp_p
     swapped = (MAP_CHANNELS[1], MAP_CHANNELS[0], *MAP_CHANNELS[2:])
     src = save_export(net, tmp_path / "swapped", ExportConfig(network=net.config, partition_m=DEFAULT_PARTITION_M,
                                                                map_channels=swapped))
-    with pytest.raises(ValueError, match=r"swapped: config\.json map_channels"):
+    with pytest.raises(ValueError, match=r"init_from .*swapped: .*config\.json .*categories\.map_channels: recorded"):
         init_weights(DistanceUNet(UNetConfig(width=4)), src)
     targets = tuple(reversed(TARGET_CATEGORIES))
     src = save_export(net, tmp_path / "targets", ExportConfig(network=net.config, partition_m=DEFAULT_PARTITION_M,
                                                                target_categories=targets))
-    with pytest.raises(ValueError, match=r"targets: config\.json target_categories"):
+    with pytest.raises(ValueError, match=r"init_from .*targets: .*config\.json .*categories\.targets: recorded"):
         init_weights(DistanceUNet(UNetConfig(width=4)), src)
     same = export_of(net, tmp_path / "same")  # the default order loads
     init_weights(DistanceUNet(UNetConfig(width=4)), same)
@@ -541,7 +541,7 @@ def test_split_by_house_is_disjoint_complete_and_seeded():
 
 
 def test_appending_a_store_keeps_the_validation_houses_of_the_first():
-    """A model trained on store 0 and continued on stores 0 + 1 (make train-extra) must not
+    """A model trained on store 0 and continued on stores 0 + 1 (stage 5 of make reproduce) must not
     meet a validation house it trained on: store 0's validation houses are the same with or
     without store 1, and come first in the validation shards."""
     keys, house = _store_keys(2, 40, shards_per_house=2)
@@ -718,13 +718,19 @@ def test_bad_data_settings_raise(kwargs):
         DistanceDataModule(**kwargs)
 
 
-def test_the_shipped_default_export_loads_and_predicts():
-    """data/exports/default is committed (the navigator runs without training first)."""
+def test_the_shipped_export_loads_and_predicts():
+    """data/exports/shipped is committed (the navigator runs without training first), and no
+    training run writes there (every YAML's export_dir is data/exports/<its own name>)."""
     from pathlib import Path
+
+    import yaml
 
     from model.export import load_export
 
-    folder = Path(__file__).parents[1] / "data" / "exports" / "default"
+    repo = Path(__file__).parents[1]
+    folder = repo / "data" / "exports" / "shipped"
+    for config in (repo / "model" / "configs").glob("*.yaml"):
+        assert yaml.safe_load(config.read_text()).get("export_dir") != "data/exports/shipped", config
     net, cfg = load_export(folder)
     assert cfg.partition_m == (1.0, 2.0, 4.0, 8.0, float("inf"))
     assert "command" in cfg.provenance and cfg.provenance["metrics"]["val_mean_precision"] > 0.3

@@ -39,6 +39,7 @@ from datagen.world.topdown import GridSpec
 from navigator.agent.distance import ModelDistance, Prediction
 from navigator.agent.navigator import Navigator, NavigatorConfig
 from navigator.agent.observation import parse_observation
+from navigator.agent.record import StepRecord
 from navigator.agent.strategies import TIE_M, sector_mask, select_goal
 from navigator.eval.episodes import SuiteConfig, load_house, make_episodes
 from navigator.eval.oracles import OracleDistance, OracleDoorClassifier
@@ -628,18 +629,24 @@ def test_predict_interval(house, episodes):
 
 
 class Scripted:
+    """A navigator stand-in that plays a list of actions (then STOP): reset, act, record."""
+
     def __init__(self, actions):
         self.script = list(actions)
-        self.prediction = None
-        self.collisions = 0
         self.goals = []
 
     def reset(self, goal):
         self.goals.append(goal)
-        self.i = 0
+        self.i, self.record = 0, None
 
     def act(self, obs):
         a = self.script[self.i] if self.i < len(self.script) else STOP
+        self.record = StepRecord(
+            step=self.i, action=a, mode="random", goal_category=self.goals[-1], goal_rc=None, pose=obs.pose,
+            local_map=np.zeros((len(MAP_CHANNELS), 4, 4), bool), local_origin_rc=(0, 0), local_grid=GridSpec((0.0, 0.0), (4, 4), 0.05),
+            agent_rc=(0.5, 0.5), prediction=None, prediction_origin_rc=(0, 0), prediction_step=-1, goal_distance_m=None,
+            target_distance_m=math.inf, door_prob=0.0, collisions=0,
+        )
         self.i += 1
         return a
 

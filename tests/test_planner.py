@@ -14,9 +14,9 @@ import cv2
 import numpy as np
 import pytest
 
-from datagen.explore.actions import MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT, Action
 from datagen.explore.frontier import frontier_mask, near_frontier_mask
 from datagen.explore.planner import FMMPlanner, PlannerConfig
+from datagen.spec import ACTION_NAMES, MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT, Action
 from datagen.world.topdown import disk_kernel
 
 RADIUS_CELLS = 0.18 / 0.05 + 0.5
@@ -89,6 +89,7 @@ def brute_frontier(explored, obstacle):
 def test_actions_match_habitat():
     assert (STOP, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT) == (0, 1, 2, 3)
     assert Action(2) is Action.TURN_LEFT
+    assert ACTION_NAMES == ("STOP", "MOVE_FORWARD", "TURN_LEFT", "TURN_RIGHT")
 
 
 def test_frontier_hand_made():

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from test_goal_region import START, tv_room  # tests/ is on sys.path under pytest
 
-from datagen.explore.actions import STOP
+from datagen.spec import STOP
 from datagen.world.simulator import SimConfig, Simulator
 from navigator.agent.navigator import Navigator, NavigatorConfig
 

@@ -248,6 +248,8 @@ def test_ablate_trains_each_variant_and_tabulates_its_export_metrics(tiny_model_
     ablate_main(["--out", str(out), "--max-epochs", "1", "--variants", "bins_1_inf", "regression", "--", *extra])
     rows = json.loads((out / "table.json").read_text())
     assert [r["variant"] for r in rows] == ["bins_1_inf", "regression"]
+    saved = yaml.safe_load((out / "config.yaml").read_text())  # the resolved settings, beside the table
+    assert saved["variants"] == ["bins_1_inf", "regression"] and saved["train_config"] == ["model/configs/default.yaml"]
     for r in rows:
         _, cfg = load_export(r["export"])
         assert cfg.provenance["metrics"]["val_loss"] == pytest.approx(r["val_loss"])
@@ -340,14 +342,16 @@ def test_export_metrics_describe_the_exported_weights(tiny_model_store, tmp_path
     fresh = DistanceModel(width=4)
     fresh.net.load_state_dict(net.state_dict())
     dm = DistanceDataModule(stores=[str(tiny_model_store)], num_workers=0, batch_size=1, pin_memory=False)
-    trainer = L.Trainer(accelerator="cpu", devices=1, limit_val_batches=1.0, logger=False, enable_checkpointing=False,
-                        enable_progress_bar=False, enable_model_summary=False)
+    # on the batches the run validates: fit_args' limit_val_batches=1 is one batch (an int),
+    # while 1.0 (a float) would be all of them, here two
+    trainer = L.Trainer(accelerator="cpu", devices=1, limit_val_batches=cli.trainer.limit_val_batches, logger=False,
+                        enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False)
     trainer.validate(fresh, datamodule=dm, verbose=False)
     assert cfg.provenance["metrics"]["val_loss"] == pytest.approx(float(trainer.callback_metrics["val_loss"]), rel=1e-4)
 
 
 def test_continue_yaml_resumes_the_default_run_for_a_second_cosine_cycle(tiny_model_store, tmp_path):
-    """`make train-more`: default.yaml, then continue.yaml, resumed from the default run's
+    """Stage 3 of `make reproduce`: default.yaml, then continue.yaml, resumed from the default run's
     last.ckpt. Shrunk: make train of 5 steps, stopped by max_steps after the step-4
     validation (its last.ckpt is still the final step's), continued to 8: the run goes on
     from step 5 to 8 (max_steps stops it, not the epochs), the learning rate restarts on
@@ -367,7 +371,7 @@ def test_continue_yaml_resumes_the_default_run_for_a_second_cosine_cycle(tiny_mo
     assert torch.load(last, map_location="cpu", weights_only=False)["global_step"] == 5  # the final step
 
     cont = yaml.safe_load((REPO / "model/configs/continue.yaml").read_text())
-    assert cont["trainer"]["max_steps"] == 2 * default_steps and cont["export_dir"] == "data/exports/default"
+    assert cont["trainer"]["max_steps"] == 2 * default_steps and cont["export_dir"] == "data/exports/continue"
     cont["trainer"].update(max_steps=8, max_epochs=10)
     cont_cfg = tmp_path / "continue.yaml"
     cont_cfg.write_text(yaml.safe_dump(_paths_into(cont, tmp_path / "long", tmp_path / "export")))
@@ -387,42 +391,111 @@ def test_continue_yaml_resumes_the_default_run_for_a_second_cosine_cycle(tiny_mo
     assert ecfg.provenance["global_step"] == 8
 
 
-@pytest.mark.parametrize("target, runs, configs, before, flag", [
-    ("train-more", "default", ["continue.yaml"], "make train", "--ckpt_path"),
-    ("train-extra", "long", ["continue.yaml", "extra.yaml"], "make train-more", "--ckpt_path"),
-    ("train-context", "extra", ["continue.yaml", "extra.yaml", "context.yaml"], "make train-extra", "--model.init_from"),
-    ("train-unseen", "context", ["continue.yaml", "extra.yaml", "context.yaml", "unseen.yaml"], "make train-context", "--model.init_from"),
-])
-def test_make_resumes_the_newest_last_ckpt_or_says_there_is_none(tmp_path, target, runs, configs, before, flag):
-    """The Makefile recipes of train-more, train-extra (resumes) and train-context (a fresh
-    run initialised from a checkpoint), with `echo` for Python: each names the newest
-    data/runs/<runs>/tb/version_*/checkpoints/last.ckpt and its configs after default.yaml,
-    and without a checkpoint (or without the extra store) it fails and says what to run
-    first."""
+def make(tmp_path: Path, *args: str, check: bool = False) -> subprocess.CompletedProcess:
+    """The repository's Makefile run in tmp_path with `echo distnav` for distnav, the
+    installed environment faked (a stamp newer than pyproject.toml)."""
     (tmp_path / "pyproject.toml").write_text("")
-    (tmp_path / "stamp").write_text("")  # the installed environment, newer than pyproject.toml
+    (tmp_path / "stamp").write_text("")
     os.utime(tmp_path / "pyproject.toml", (1_000_000_000, 1_000_000_000))
-    make = ["make", "-s", "-C", str(tmp_path), "-f", str(REPO / "Makefile"), target, "PY=echo", "STAMP=stamp"]
-    none = subprocess.run(make, capture_output=True, text=True)
-    assert none.returncode != 0 and f"run {before} first" in none.stderr
-    for i, mtime in ((0, 2_000_000_000), (1, 1_000_000_000)):  # version_0 is the newer
-        ck = tmp_path / f"data/runs/{runs}/tb/version_{i}/checkpoints/last.ckpt"
+    cmd = ["make", "-s", "-C", str(tmp_path), "-f", str(REPO / "Makefile"), *args, "DISTNAV=echo distnav", "STAMP=stamp"]
+    return subprocess.run(cmd, capture_output=True, text=True, check=check)
+
+
+def fake_last_ckpts(tmp_path: Path, run: str) -> Path:
+    """Two versions of run's last.ckpt; version_0 is the newer, the one to take."""
+    for i, mtime in ((0, 2_000_000_000), (1, 1_000_000_000)):
+        ck = tmp_path / f"data/runs/{run}/tb/version_{i}/checkpoints/last.ckpt"
         ck.parent.mkdir(parents=True)
         ck.write_bytes(b"")
         os.utime(ck, (mtime, mtime))
-    if target != "train-more":
-        no_store = subprocess.run(make, capture_output=True, text=True)
-        assert no_store.returncode != 0 and "run make data-extra first" in no_store.stderr
-        extra = yaml.safe_load((REPO / "model/configs/extra.yaml").read_text())["data"]["stores"]
-        assert extra[0] == "data/datasets/default" and len(extra) == 2
-        (tmp_path / extra[1]).mkdir(parents=True)
-    out = subprocess.run(make, capture_output=True, text=True, check=True).stdout
-    assert "--config model/configs/default.yaml " + " ".join(f"--config model/configs/{c}" for c in configs) in out
-    assert f"{flag} data/runs/{runs}/tb/version_0/checkpoints/last.ckpt" in out
+    return Path(f"data/runs/{run}/tb/version_0/checkpoints/last.ckpt")
+
+
+CHAIN = ["default", "continue", "extra", "context"]
+
+
+def test_make_reproduce_runs_the_chain_in_order_from_each_newest_last_ckpt(tmp_path):
+    """`make reproduce`, the shipped export's recipe (model/configs/context.yaml's header):
+    the default store, then each training stage with the YAMLs of the stages before plus its
+    own, resuming (or, for context, initialised from) the newest last.ckpt of the stage
+    before; the extra store before the stage that reads it. A stage without its
+    predecessor's checkpoint stops and names it; a stage whose export exists is skipped."""
+    chain = lambda n: " ".join(f"--config model/configs/{c}.yaml" for c in CHAIN[:n])  # noqa: E731
+    expected = [
+        "distnav data --config datagen/configs/default.yaml --workers 2",
+        f"distnav train {chain(1)}",
+        f"distnav train {chain(2)} --ckpt_path data/runs/default/tb/version_0/checkpoints/last.ckpt",
+        "distnav data --config datagen/configs/extra.yaml --workers 2",
+        f"distnav train {chain(3)} --ckpt_path data/runs/continue/tb/version_0/checkpoints/last.ckpt",
+        f"distnav train {chain(4)} --model.init_from data/runs/extra/tb/version_0/checkpoints/last.ckpt",
+    ]
+    for stage, run in ((2, "default"), (4, "continue"), (5, "extra")):
+        out = make(tmp_path, "reproduce")
+        assert out.returncode != 0 and f"no data/runs/{run}/tb/version_*/checkpoints/last.ckpt" in out.stderr
+        assert out.stdout.splitlines() == expected[:stage]
+        fake_last_ckpts(tmp_path, run)
+    out = make(tmp_path, "reproduce", check=True).stdout.splitlines()
+    assert out[:-1] == expected and "data/exports/context" in out[-1]
+    # the stages compose: extra.yaml reads the store that datagen/configs/extra.yaml writes
+    extra_store = yaml.safe_load((REPO / "datagen/configs/extra.yaml").read_text())["out"]
+    assert yaml.safe_load((REPO / "model/configs/extra.yaml").read_text())["data"]["stores"] == ["data/datasets/default", extra_store]
+    (tmp_path / "data/exports/continue").mkdir(parents=True)
+    (tmp_path / "data/exports/continue/config.json").write_text("{}")
+    out = make(tmp_path, "reproduce", check=True).stdout
+    assert "continue: data/exports/continue exists, skipped" in out and "--ckpt_path data/runs/default" not in out
+    # make -n shows the same stages, in order
+    dry = make(tmp_path, "-n", "reproduce", check=True).stdout
+    at = [dry.index(f"train {chain(n)}") for n in range(1, 5)]
+    assert at == sorted(at) and dry.index("datagen/configs/extra.yaml") < at[2]
+
+
+def test_the_reproduce_chain_composes_into_the_shipped_exports_settings(capsys, monkeypatch):
+    """The four YAMLs of the chain, given in order to the training CLI, resolve to the shipped
+    export's run: the context network on both stores, 3,000 steps, run and export named
+    context, the default partition (no YAML repeats it)."""
+    monkeypatch.setattr(sys, "argv", ["distnav"])
+    args = ["fit", *(a for c in CHAIN for a in ("--config", str(REPO / f"model/configs/{c}.yaml"))), "--print_config"]
+    with pytest.raises(SystemExit):
+        main(args=args)
+    cfg = yaml.safe_load(capsys.readouterr().out)
+    assert cfg["trainer"]["max_steps"] == 3000 and cfg["trainer"]["default_root_dir"] == "data/runs/context"
+    assert [lg["init_args"]["save_dir"] for lg in cfg["trainer"]["logger"]] == ["data/runs/context"] * 2
+    assert cfg["export_dir"] == "data/exports/context" and cfg["model"]["context_dilations"] == [2, 4, 8]
+    assert cfg["data"]["stores"] == ["data/datasets/default", "data/datasets/extra"]
+    assert cfg["model"]["partition_m"] == list(DEFAULT_PARTITION_M) and cfg["model"]["width"] == 16
+    shipped = json.loads((REPO / "data/exports/shipped/config.json").read_text())
+    assert shipped["network"]["context_dilations"] == [2, 4, 8] and shipped["network"]["width"] == 16
+
+
+@pytest.mark.parametrize("config", sorted((REPO / "model/configs").glob("*.yaml")), ids=lambda p: p.name)
+def test_each_training_yaml_names_its_run_and_export_after_itself(config):
+    """make train CONFIG=<x>.yaml writes data/runs/<x>/ and data/exports/<x>/ (demo and smoke:
+    data/<x>/runs/ and data/<x>/export/); the partition is written only where it is changed."""
+    cfg = yaml.safe_load(config.read_text())
+    runs = {f"data/runs/{config.stem}", f"data/{config.stem}/runs"}
+    assert cfg["trainer"]["default_root_dir"] in runs
+    assert all(lg["init_args"]["save_dir"] == cfg["trainer"]["default_root_dir"] for lg in cfg["trainer"]["logger"])
+    assert cfg["export_dir"] in (f"data/exports/{config.stem}", f"data/{config.stem}/export")
+    assert "partition_m" not in cfg.get("model", {})
+
+
+def test_make_help_lists_every_target_and_train_names_the_run(tmp_path):
+    phony = next(line for line in (REPO / "Makefile").read_text().splitlines() if line.startswith(".PHONY:")).split()[1:]
+    assert {"install", "lint", "test", "smoke", "demo", "data", "train", "eval", "ablate", "bench", "draw", "stats",
+            "reproduce", "clean"} <= set(phony)
+    helped = [line.split()[1] for line in make(tmp_path, "help", check=True).stdout.splitlines()]
+    assert sorted(helped) == sorted(set(phony) - {"help"})
+    out = make(tmp_path, "train", "CONFIG=model/configs/default.yaml model/configs/continue.yaml", check=True).stdout
+    assert out.startswith("distnav train --config model/configs/default.yaml --config model/configs/continue.yaml")
+    assert "data/runs/continue/, export data/exports/continue/" in out
+    smoke = make(tmp_path, "-n", "smoke", check=True).stdout
+    jobs = [line.split("distnav ", 1)[1].split()[0] for line in smoke.splitlines() if "distnav " in line]
+    assert jobs == ["data", "train", "train", "export", "eval"] and "--ckpt_path" in smoke
+    assert "--config navigator/configs/val.yaml" in make(tmp_path, "eval", "SUITE=val", check=True).stdout
 
 
 def test_context_yaml_fine_tunes_a_plain_run_with_context_blocks(tiny_model_store, tmp_path):
-    """`make train-context`, shrunk: a plain run of 3 steps, then default.yaml + ... +
+    """Stage 6 of `make reproduce` (context.yaml), shrunk: a plain run of 3 steps, then default.yaml + ... +
     context.yaml initialised from its checkpoint: a fresh run (step 0 to 2, not 3 to 5) of the network
     with the context blocks, whose other weights start as the plain run's, exported with
     its dilations."""
@@ -465,7 +538,7 @@ def test_context_yaml_fine_tunes_a_plain_run_with_context_blocks(tiny_model_stor
 
 
 def test_unseen_yaml_fine_tunes_a_context_run_on_the_unseen_pairs(tiny_model_store, tmp_path):
-    """`make train-unseen`, shrunk: a context run of 3 steps, then unseen.yaml initialised
+    """unseen.yaml after the chain, shrunk: a context run of 3 steps, then unseen.yaml initialised
     from its checkpoint: the loss is the unseen pairs' (val_loss = val_loss_unseen), the
     unseen metrics are logged, and a run with the default weight logs val_loss_unseen too,
     different from its val_loss (the tiny store's maps show some targets)."""

@@ -1,7 +1,7 @@
-"""Data-generation benchmark (`make bench-data`): render and mapping cost per frame,
+"""Data-generation benchmark (`distnav bench data`): render and mapping cost per frame,
 end-to-end samples per second per core, bytes per sample on disk, 1 -> 2 worker scaling.
 
-    python -m datagen.dataset.bench_data [--shards 4]
+    distnav bench data [--shards 4] [--out data/bench/data]    # = python -m datagen.dataset.bench_data
 
 End to end means everything a shard does: house generation, ground truth, simulation,
 mapping, exploration policy and planner, packing, compression and the Zarr write.
@@ -9,7 +9,6 @@ mapping, exploration policy and planner, packing, compression and the Zarr write
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import tempfile
@@ -20,6 +19,7 @@ import numpy as np
 
 from datagen.dataset.generate import DataGenConfig, run
 from datagen.explore.mapper import SemanticMapper
+from datagen.stage_cli import save_config, stage_parser
 from datagen.world.camera import Pose
 from datagen.world.houses import generate_house_with_topdown
 from datagen.world.simulator import TURN_LEFT, SimConfig, Simulator
@@ -54,9 +54,10 @@ def end_to_end(cfg: DataGenConfig, workers: int) -> dict:
     return s
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--shards", type=int, default=4)
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
+    ap = stage_parser(__doc__, prog)
+    ap.add_argument("--shards", type=int, default=4, help="houses (shards of the default config) generated end to end, per worker count")
+    ap.add_argument("--out", type=str, default="data/bench/data", help="folder of results.json and config.yaml")
     args = ap.parse_args(argv)
     res = frame_costs()
     cfg = dataclasses.replace(DataGenConfig(), num_shards=args.shards)
@@ -72,6 +73,9 @@ def main(argv: list[str] | None = None) -> None:
         "bytes_per_sample_on_disk": one["bytes_per_sample"],
     })
     print(json.dumps(res, indent=2))
+    Path(args.out).mkdir(parents=True, exist_ok=True)
+    (Path(args.out) / "results.json").write_text(json.dumps(res, indent=2))
+    save_config(ap, args, Path(args.out) / "config.yaml")
 
 
 if __name__ == "__main__":

@@ -1,8 +1,11 @@
 """`make data`: random exploration emits (local map, ground-truth distance) samples to Zarr.
 
-    python -m datagen.dataset.generate --out data/datasets/default --workers 2
-    python -m datagen.dataset.generate --config datagen/configs/paper.json --backend ray --address auto
-    python -m datagen.dataset.generate --scenes-dir /data/mp3d_val --out data/datasets/mp3d_val
+    distnav data --config datagen/configs/default.yaml --workers 2     # = python -m datagen.dataset.generate ...
+    distnav data --config datagen/configs/paper.yaml --backend ray --address auto
+    distnav data --scenes-dir /data/mp3d_val --out data/datasets/mp3d_val
+    distnav data --help                                                 # every setting, its unit and default
+
+The settings a run resolved are written beside the store, as <out>.config.yaml.
 
 Shard s explores house first_house + s of the split, or floor s of the scans in
 `scenes_dir`: one house per shard, so every house's ground truth is written by exactly
@@ -22,11 +25,11 @@ exploration policies), as the data flow of DESIGN.md section 1 has it; the world
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import os
 import time
+import typing
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from functools import lru_cache
@@ -49,6 +52,8 @@ from datagen.dataset.store import (
 from datagen.explore.exploration import ExplorationObs, FrontierExp, FrontierExpConfig, RandomExp, RandomExpConfig
 from datagen.explore.mapper import MapperConfig, SemanticMapper
 from datagen.explore.planner import PlannerConfig
+from datagen.spec import SPEC
+from datagen.stage_cli import save_config, stage_parser
 from datagen.world.camera import Pose
 from datagen.world.geodesic import findable_distance_maps, target_distance_maps
 from datagen.world.houses import GENERATOR_VERSION, SPLIT_SEEDS, generate_house_with_topdown, house_seed
@@ -147,7 +152,7 @@ def load_house(cfg: DataGenConfig, shard: int) -> tuple[int, Scene, TopDownMaps]
     scene = load_scan(path)[floor]
     td = compute_topdown(scene)
     if not td.traversable.any():
-        raise ValueError(f"scan {path} floor {floor}: no traversable floor for a 0.18 m agent")
+        raise ValueError(f"scan {path} floor {floor}: no traversable floor for a {SPEC.agent.radius_m} m agent")
     return index, scene, td
 
 
@@ -272,7 +277,7 @@ def prepare_store(out: Path, cfg: DataGenConfig) -> list[int]:
             )
         check_config_matches(root, cfg_dict)
     else:
-        layout = StoreLayout(cfg.num_shards, cfg.samples_per_shard, MapperConfig().local_size_cells, MapperConfig().cell_size_m)
+        layout = StoreLayout(cfg.num_shards, cfg.samples_per_shard)  # the map of datagen.spec, as MapperConfig()'s
         attrs = {
             "generator": "distnav.datagen.generate", "generator_version": GENERATOR_VERSION,
             "datagen_version": DATAGEN_VERSION, "config": cfg_dict, "seed": cfg.seed,
@@ -343,33 +348,54 @@ def summarize(out: Path, seconds: float, shards_done: int, steps: int) -> dict:
     }
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", type=Path, default=Path("data/datasets/default"))
-    ap.add_argument("--config", type=Path, default=None, help="JSON file of DataGenConfig fields")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--backend", choices=("local", "ray"), default="local")
-    ap.add_argument("--address", default=None, help="Ray cluster address (ray backend), e.g. auto")
+# the help of each DataGenConfig field on the command line, with its unit
+FIELD_HELP = {
+    "split": "procedural house split (seed range) the shards explore",
+    "first_house": "shard s explores house first_house + s of the split (an index, not a seed)",
+    "num_shards": "shards = houses (or scan floors), one worker each",
+    "episodes_per_shard": "exploration episodes per house, each from a random traversable start pose",
+    "steps_per_episode": "agent steps (actions) per episode",
+    "sample_every_steps": "K: one sample every K steps",
+    "frontier_fraction": "share (0-1) of the episodes driven by FrontierExp instead of RandomExp",
+    "semantic_mode": "semantic frames of the simulator: gt (per-face labels) or detector (simulated detector)",
+    "collision": "what a blocked MOVE_FORWARD does (datagen.world.simulator)",
+    "seed": "the random seed of the episodes (start poses, policies); the houses are fixed by split and index",
+    "gt_targets": "ground-truth sources: findable (instances in the mapper's semantic band) or all",
+    "min_band_overlap_m": "metres an instance must reach into the semantic band to be findable",
+    "scenes_dir": "a folder of imported scans to explore instead of procedural houses (one shard per floor)",
+}
+
+
+def config_path(store: str | Path) -> Path:
+    """Where `distnav data` writes the settings it resolved (outside the Zarr hierarchy)."""
+    return Path(f"{store}.config.yaml")
+
+
+def parser(prog: str | None = None):
+    """`distnav data`: the DataGenConfig fields (the store's content) and how to run."""
+    ap = stage_parser(__doc__, prog)
+    ap.add_argument("--out", type=str, default="data/datasets/default", help="the Zarr store (a folder) to create or resume")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes (the content does not depend on it)")
+    ap.add_argument("--backend", choices=("local", "ray"), default="local", help="local processes or a Ray cluster")
+    ap.add_argument("--address", type=str | None, default=None, help="Ray cluster address (ray backend), e.g. auto")
+    defaults, types = DataGenConfig(), typing.get_type_hints(DataGenConfig)
     for f in dataclasses.fields(DataGenConfig):
-        ap.add_argument(f"--{f.name.replace('_', '-')}", type=type(f.default), default=None)
+        ap.add_argument(f"--{f.name.replace('_', '-')}", type=types[f.name], default=getattr(defaults, f.name), help=FIELD_HELP.get(f.name))
+    return ap
+
+
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
+    ap = parser(prog)
     args = ap.parse_args(argv)
-    fields = {}
-    if args.config is not None:
-        if not args.config.is_file():
-            ap.error(f"config file not found: {args.config}")
-        fields.update(json.loads(args.config.read_text()))
-        unknown = set(fields) - {f.name for f in dataclasses.fields(DataGenConfig)}
-        if unknown:
-            ap.error(f"{args.config}: unknown fields {sorted(unknown)}")
-    for f in dataclasses.fields(DataGenConfig):
-        v = getattr(args, f.name)
-        if v is not None:
-            fields[f.name] = v
-    cfg = DataGenConfig(**fields)
-    summary = run(args.out, cfg, args.workers, args.backend, args.address)
+    try:
+        cfg = DataGenConfig(**{f.name: args[f.name] for f in dataclasses.fields(DataGenConfig)})
+    except (ValueError, FileNotFoundError) as e:
+        ap.error(str(e))
+    summary = run(Path(args.out), cfg, args.workers, args.backend, args.address)
+    summary["config"] = str(save_config(ap, args, config_path(args.out)))
     from datagen.dataset.inspect_store import bin_histograms
 
-    summary["bin_histograms"] = bin_histograms(args.out, max_samples=200)
+    summary["bin_histograms"] = bin_histograms(Path(args.out), max_samples=200)
     print(json.dumps(summary, indent=2))
 
 

@@ -1,6 +1,6 @@
 """Inspect a dataset store: metadata, counts, per-target bin histograms, a PNG of samples.
 
-    python -m datagen.dataset.inspect_store data/datasets/default [--png data/figures/samples.png]
+    distnav inspect data/datasets/default [--png data/figures/samples.png]    # = python -m datagen.dataset.inspect_store
 
 The histograms count the ground-truth bins (default partition [1, 2, 4, 8, inf] m) over
 B_exp, the cells within 1 m of the exploration frontier, where the loss is taken. The PNG
@@ -9,7 +9,6 @@ shows, per sample row: the semantic map, the GT bins of one target, and the loss
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -21,6 +20,7 @@ import numpy as np  # noqa: E402
 
 from datagen.dataset.store import HouseGTCache, complete_shards, open_store, unpack_maps  # noqa: E402
 from datagen.explore.frontier import near_frontier_mask  # noqa: E402
+from datagen.stage_cli import stage_parser  # noqa: E402
 from datagen.world.bins import DEFAULT_PARTITION_M, distance_to_bins  # noqa: E402
 from datagen.world.categories import CATEGORY_COLORS_RGB, NUM_SEMANTIC, TARGET_CATEGORIES  # noqa: E402
 
@@ -106,19 +106,19 @@ def describe(path: Path) -> dict:
     }
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("store", type=Path)
-    ap.add_argument("--png", type=Path, default=None, help="write a grid of samples here")
-    ap.add_argument("--rows", type=int, default=4)
-    ap.add_argument("--target", default="chair", choices=list(TARGET_CATEGORIES))
-    ap.add_argument("--max-samples", type=int, default=200, help="samples for the histograms")
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
+    ap = stage_parser(__doc__, prog)
+    ap.add_argument("store", type=str, help="the Zarr store (a folder made by distnav data)")
+    ap.add_argument("--png", type=str | None, default=None, help="write a grid of samples to this PNG file")
+    ap.add_argument("--rows", type=int, default=4, help="samples (rows) in the PNG")
+    ap.add_argument("--target", default="chair", choices=list(TARGET_CATEGORIES), help="the target whose GT bins the PNG shows")
+    ap.add_argument("--max-samples", type=int, default=200, help="random samples the histograms count")
     args = ap.parse_args(argv)
-    info = describe(args.store)
-    info["bin_histograms_over_B_exp"] = bin_histograms(args.store, args.max_samples)
+    info = describe(Path(args.store))
+    info["bin_histograms_over_B_exp"] = bin_histograms(Path(args.store), args.max_samples)
     print(json.dumps(info, indent=2))
     if args.png is not None:
-        print(sample_grid_png(args.store, args.png, args.rows, args.target))
+        print(sample_grid_png(Path(args.store), Path(args.png), args.rows, args.target))
 
 
 if __name__ == "__main__":

@@ -2,8 +2,9 @@
 
 Layout (format version 1):
 
-    <store>/zarr.json            root attributes: format, format_version, map and category
-                                 parameters, generator version, the data-generation config
+    <store>/zarr.json            root attributes: format, format_version, spec (datagen.spec
+                                 to_json), map and category parameters, generator version,
+                                 the data-generation config
     maps        (N, 15300) uint8 the 17 x 240 x 240 boolean local map, bit-packed
                                  (np.packbits over the flattened map, channel-major)
     window_rc   (N, 2) int32     the local map's (row, col) origin in its house's GT grid
@@ -25,7 +26,9 @@ arrays (and its house's GT) are written: a killed run leaves at worst a shard th
 complete, which the next run rewrites whole, and readers never see it.
 
 Continuous distances are kept, not bins, so every partition and the regression variant
-train from the same data. `local_gt(store, i)` crops a sample's GT from its house grid
+train from the same data. `open_store` compares the recorded spec (or, in a store made
+before the spec was recorded, its map and category attributes) with the running one
+(datagen.spec.check_spec). `local_gt(store, i)` crops a sample's GT from its house grid
 (+inf outside), so readers never handle the window themselves.
 """
 
@@ -39,11 +42,17 @@ import numpy as np
 import zarr
 from zarr.codecs import ZstdCodec
 
+from datagen.spec import SPEC, check_spec, spec_from_fields
 from datagen.world.categories import MAP_CHANNELS, NUM_MAP_CHANNELS, TARGET_CATEGORIES
 
 FORMAT = "distnav-dataset"
 FORMAT_VERSION = 1
 _ZSTD = ZstdCodec(level=5)
+# root attributes older than the recorded spec, and where each sits in it
+_SPEC_ATTRS = {
+    "cell_size_m": "map.cell_size_m", "local_size_cells": "map.local_size_cells",
+    "map_channels": "categories.map_channels", "target_categories": "categories.targets",
+}
 
 
 @dataclass(frozen=True)
@@ -52,8 +61,8 @@ class StoreLayout:
 
     num_shards: int
     samples_per_shard: int
-    local_size_cells: int = 240
-    cell_size_m: float = 0.05
+    local_size_cells: int = SPEC.map.local_size_cells
+    cell_size_m: float = SPEC.map.cell_size_m
 
     def __post_init__(self) -> None:
         if self.num_shards < 1 or self.samples_per_shard < 1:
@@ -77,12 +86,16 @@ def _per_sample(root: zarr.Group, name: str, layout: StoreLayout, tail: tuple[in
 
 
 def create_store(path: str | Path, layout: StoreLayout, attrs: dict) -> zarr.Group:
-    """A new, empty store. `attrs` (generator version, config, seeds) go into the root."""
+    """A new, empty store. `attrs` (generator version, config, seeds) go into the root, with
+    the running spec; a layout whose map differs from the spec is refused."""
+    fields = {"map.cell_size_m": layout.cell_size_m, "map.local_size_cells": layout.local_size_cells}
+    check_spec(spec_from_fields(fields), f"the layout of store {path}")
     root = zarr.open_group(str(path), mode="w-", zarr_format=3)
     root.attrs.update(
         {
             "format": FORMAT,
             "format_version": FORMAT_VERSION,
+            "spec": SPEC.to_json(),
             "map_channels": list(MAP_CHANNELS),
             "target_categories": list(TARGET_CATEGORIES),
             "local_size_cells": layout.local_size_cells,
@@ -105,7 +118,7 @@ def create_store(path: str | Path, layout: StoreLayout, attrs: dict) -> zarr.Gro
 
 
 def open_store(path: str | Path, mode: str = "r") -> zarr.Group:
-    """Open a distnav store, checking that it is one and of this format version."""
+    """Open a distnav store, checking that it is one, of this format version and spec."""
     p = str(path)
     try:
         root = zarr.open_group(p, mode=mode)
@@ -120,6 +133,10 @@ def open_store(path: str | Path, mode: str = "r") -> zarr.Group:
             f"{p} has dataset format_version {ver!r}; this distnav reads version {FORMAT_VERSION} "
             "(regenerate the store, or convert it)"
         )
+    a = root.attrs
+    fields = {dotted: a[key] for key, dotted in _SPEC_ATTRS.items() if key in a}
+    recorded = a.get("spec")
+    check_spec(recorded if recorded is not None else spec_from_fields(fields), p, fields=fields)
     return root
 
 
@@ -159,7 +176,7 @@ def pack_map(local_map: np.ndarray) -> np.ndarray:
     return np.packbits(local_map.reshape(-1).astype(bool))
 
 
-def unpack_maps(packed: np.ndarray, local_size_cells: int = 240) -> np.ndarray:
+def unpack_maps(packed: np.ndarray, local_size_cells: int = SPEC.map.local_size_cells) -> np.ndarray:
     """(..., packed) uint8 -> (..., 17, n, n) bool."""
     n = local_size_cells
     bits = np.unpackbits(packed, axis=-1, count=NUM_MAP_CHANNELS * n * n)

@@ -23,9 +23,9 @@ from typing import Protocol
 
 import numpy as np
 
-from datagen.explore.actions import MOVE_FORWARD, STOP, TURN_LEFT
 from datagen.explore.frontier import frontier_mask
 from datagen.explore.planner import FMMPlanner, PlannerConfig
+from datagen.spec import MOVE_FORWARD, STOP, TURN_LEFT
 
 # Corner i as (row side, col side) of the window, 1 = the max end; clockwise from above.
 CLOCKWISE_CORNERS = ((1, 0), (1, 1), (0, 1), (0, 0))

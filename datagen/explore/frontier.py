@@ -1,8 +1,9 @@
 """Exploration frontier and B_exp (DESIGN.md section 3) on the agent's map.
 
 Frontier: explored, non-obstacle cells 4-adjacent to an unexplored cell. B_exp: every
-cell (of any kind) whose centre lies within 1 m (Euclidean, cell centres) of a frontier
-cell centre; the training loss and the strategies' goal choice live there.
+cell (of any kind) whose centre lies within 1 m (datagen.spec's frontier radius; Euclidean,
+cell centres) of a frontier cell centre; the training loss and the strategies' goal choice
+live there.
 
 Both are whole-map image operations (cv2), a fraction of a millisecond at 240 x 240 and a
 few at 480 x 480, so callers recompute them every step instead of tracking changes.
@@ -12,6 +13,8 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+
+from datagen.spec import SPEC
 
 _CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 # cv2's precise distance transform is exact Euclidean but float32: a cell at exactly
@@ -39,8 +42,8 @@ def frontier_mask(explored: np.ndarray, obstacle: np.ndarray, edge_is_unexplored
 def near_frontier_mask(
     explored: np.ndarray,
     obstacle: np.ndarray,
-    radius_m: float = 1.0,
-    cell_size_m: float = 0.05,
+    radius_m: float = SPEC.map.frontier_radius_m,
+    cell_size_m: float = SPEC.map.cell_size_m,
     edge_is_unexplored: bool = False,
 ) -> np.ndarray:
     """bool (H, W): B_exp, every cell within radius_m of a frontier cell (centre to centre).

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from datagen.spec import SPEC
 from datagen.world.camera import CameraConfig, Pose, depth_to_points
 from datagen.world.categories import NUM_MAP_CHANNELS, NUM_SEMANTIC
 from datagen.world.topdown import GridSpec
@@ -42,12 +43,12 @@ OBSTACLE, EXPLORED = 0, 1  # channel indices; categories follow from channel 2
 @dataclass(frozen=True)
 class MapperConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
-    cell_size_m: float = 0.05
-    global_size_cells: int = 480
-    local_size_cells: int = 240
-    recenter_every_steps: int = 25
-    obstacle_min_height_m: float = 0.25
-    obstacle_above_camera_m: float = 0.01  # the band ends this far above the camera
+    cell_size_m: float = SPEC.map.cell_size_m
+    global_size_cells: int = SPEC.map.global_size_cells
+    local_size_cells: int = SPEC.map.local_size_cells
+    recenter_every_steps: int = SPEC.map.recenter_every_steps
+    obstacle_min_height_m: float = SPEC.map.obstacle_min_height_m
+    obstacle_above_camera_m: float = SPEC.map.obstacle_above_camera_m  # the band ends this far above the camera
     explored_closing_cells: int = 5
     tall_min_height_m: float = 0.8  # band points this high mark `tall` (see the module doc)
 

@@ -42,16 +42,16 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from datagen.explore.actions import MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT
 from datagen.explore.planner_fields import FINE_NEAR_GOAL_M, GoalFields
 from datagen.explore.planner_state import Progress, WalkMarks, mask_bbox
+from datagen.spec import MOVE_FORWARD, SPEC, STOP, TURN_LEFT, TURN_RIGHT
 from datagen.world.topdown import disk_kernel
 
 
 @dataclass(frozen=True)
 class PlannerConfig:
-    cell_size_m: float = 0.05
-    agent_radius_m: float = 0.18
+    cell_size_m: float = SPEC.map.cell_size_m
+    agent_radius_m: float = SPEC.agent.radius_m
     # The agent's centre keeps this far (cell centre to cell centre) from obstacle cells.
     # 0.18 m / 5 cm + half a cell = 4.1 is the exact clearance of the ground truth's
     # traversable area; the extra 0.9 cell covers the agent sitting anywhere in its cell
@@ -74,11 +74,11 @@ class PlannerConfig:
     collision_max_width_cells: int = 5
     max_no_progress_steps: int = 30  # > two full turns in place plus a few steps
     min_progress_m: float = 0.1  # well below a forward step, well above FMM jitter
-    max_goal_steps: int = 500  # hard cap per goal (an episode's length)
+    max_goal_steps: int = SPEC.agent.max_steps  # hard cap per goal (an episode's length)
     unexplored_is_free: bool = True
     # Planning is cropped to the explored area, goal, agent and marks plus this margin:
     # beyond it lies only unknown (free) space, and early in an episode the crop is a
-    # fraction of the 480 x 480 global map (one FMM there costs ~60 ms).
+    # fraction of the 480 x 480 global map (an FMM costs in proportion to its cells).
     crop_margin_cells: int = 40
     # Reuse the last FMM field for up to this many steps while the goal is the same, no
     # collision was marked and the map within reach of the next steps is unchanged (any
@@ -98,8 +98,8 @@ class PlannerConfig:
     # exact field. Reachability is always decided on the fine grid. The coarse distance is
     # within a few percent of the fine one (its paths keep a little more clearance).
     # 0 = always the fine field. The default, 120 x 120 cells, keeps the small maps of
-    # tests/test_planner.py on the fine grid; a data generation crop (~300 x 300, one fine
-    # FMM ~15 ms, one coarse ~3-4 ms) goes coarse.
+    # tests/test_planner.py on the fine grid; a data generation crop (~300 x 300 cells)
+    # goes coarse.
     coarse_above_cells: int = 120 * 120
 
     def __post_init__(self) -> None:

@@ -45,11 +45,11 @@ def area(box: Box) -> int:
 def _pool_free(dp: np.ndarray) -> np.ndarray:
     """The coarse domain of a fine one (even shape): a coarse cell is in it when at least
     2 of its 4 fine cells are. Requiring all 4 shifts every wall by up to a fine cell and
-    narrows every passage by two (on data generation maps: +0.5 m on the agent's
-    distance, a different short-term goal every third step); requiring 1 opens the coarse
-    front through non-domain strips up to 2 fine cells thick (a shortcut of 9 m seen).
-    With 2 of 4 neither happened (under -2.5 cm, 90 % the same short-term goal), because
-    the dilated obstacles are at least 2 x fallback_dilation_cells + 1 thick."""
+    narrows every passage by two (the agent's distance grows and its short-term goal
+    changes); requiring 1 opens the coarse front through non-domain strips up to 2 fine
+    cells thick (shortcuts through walls). With 2 of 4 neither happens, because the dilated
+    obstacles are at least 2 x fallback_dilation_cells + 1 thick (the figures on data
+    generation maps: reports/2026-12-13-benchmarks.md)."""
     u = dp.view(np.uint8)
     return (u[0::2, 0::2] + u[0::2, 1::2] + u[1::2, 0::2] + u[1::2, 1::2]) >= 2
 

@@ -1,19 +1,21 @@
 """World benchmark: houses per second, top-down rasterisation, ground truth for 6 targets.
 
-    python -m datagen.world.bench_world [--houses 40]      (make bench-world)
+    distnav bench world [--houses 40] [--out data/bench/world]    # = python -m datagen.world.bench_world
 
-Prints one line per figure; the README quotes them. Ground truth is timed twice: on the
+Prints one line per figure (reports/ records them). Ground truth is timed twice: on the
 house's own grid (its bounds + 0.5 m) and on a full 24 m x 24 m (480 x 480) global map
 grid centred on the house, the size the agent's map has.
 """
 
 from __future__ import annotations
 
-import argparse
+import json
 import time
+from pathlib import Path
 
 import numpy as np
 
+from datagen.stage_cli import save_config, stage_parser
 from datagen.world.geodesic import target_distance_maps
 from datagen.world.houses import generate_house, house_seed
 from datagen.world.topdown import GridSpec, TopDownConfig, compute_topdown
@@ -28,16 +30,19 @@ def _best_of(fn, repeats: int) -> tuple[float, object]:
     return best, out
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--houses", type=int, default=40)
-    ap.add_argument("--repeats", type=int, default=3)
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
+    ap = stage_parser(__doc__, prog)
+    ap.add_argument("--houses", type=int, default=40, help="train houses generated and timed")
+    ap.add_argument("--repeats", type=int, default=3, help="timings of the largest house; the best counts")
+    ap.add_argument("--out", type=str, default="data/bench/world", help="folder of results.json and config.yaml")
     args = ap.parse_args(argv)
+    res: dict[str, float] = {}
 
     t0 = time.perf_counter()
     scenes = [generate_house(house_seed("train", i)) for i in range(args.houses)]
     gen_s = time.perf_counter() - t0
     faces = np.mean([len(s.mesh.faces) for s in scenes])
+    res.update(houses_per_s=args.houses / gen_s, ms_per_house=1000 * gen_s / args.houses, mean_faces=float(faces))
     print(f"houses generated (plan, furniture, mesh, validity check): {args.houses / gen_s:.1f} houses/s "
           f"({1000 * gen_s / args.houses:.1f} ms/house, mean {faces:.0f} faces)")
 
@@ -49,6 +54,7 @@ def main(argv: list[str] | None = None) -> None:
           f"{len(big.mesh.faces)} faces): {1000 * t_td:.1f} ms")
     t_gt, _ = _best_of(lambda: target_distance_maps(big, td, cfg), args.repeats)
     print(f"ground truth, 6 targets, house grid {td.grid.shape}: {1000 * t_gt:.1f} ms")
+    res.update(topdown_ms_largest_house=1000 * t_td, ground_truth_ms_largest_house=1000 * t_gt)
 
     center = big.bounds_m[:, :2].mean(0)
     g24 = GridSpec.covering(center - 12.0, center + 12.0, cfg.cell_size_m)
@@ -57,6 +63,10 @@ def main(argv: list[str] | None = None) -> None:
     t_gt24, _ = _best_of(lambda: target_distance_maps(big, td24, cfg), args.repeats)
     print(f"24 m global grid (480 x 480): top-down {1000 * t_td24:.1f} ms, ground truth 6 targets "
           f"{1000 * t_gt24:.1f} ms, total {1000 * (t_td24 + t_gt24):.1f} ms (goal < 1000 ms)")
+    res.update(topdown_ms_480=1000 * t_td24, ground_truth_ms_480=1000 * t_gt24)
+    Path(args.out).mkdir(parents=True, exist_ok=True)
+    (Path(args.out) / "results.json").write_text(json.dumps(res, indent=2))
+    save_config(ap, args, Path(args.out) / "config.yaml")
 
 
 if __name__ == "__main__":

@@ -1,8 +1,8 @@
 """Distance bins: pure functions of the continuous ground-truth distance (metres).
 
 A partition lists the upper edges of the bins, the last one infinite: the default
-(1, 2, 4, 8, inf) gives [0,1), [1,2), [2,4), [4,8), [8,inf]. Class weights run linearly
-from 5 (nearest bin) to 1 (farthest), as in DESIGN.md section 2.
+(1, 2, 4, 8, inf), datagen.spec's, gives [0,1), [1,2), [2,4), [4,8), [8,inf]. Class weights
+run linearly from 5 (nearest bin) to 1 (farthest), as in DESIGN.md section 2.
 """
 
 from __future__ import annotations
@@ -12,30 +12,17 @@ from collections.abc import Sequence
 
 import numpy as np
 
-DEFAULT_PARTITION_M: tuple[float, ...] = (1.0, 2.0, 4.0, 8.0, math.inf)
+from datagen.spec import SPEC, validate_partition
+
+DEFAULT_PARTITION_M: tuple[float, ...] = SPEC.default_partition_m
 # The five partitions of the paper's table III.
 PAPER_PARTITIONS_M: tuple[tuple[float, ...], ...] = (
-    (1.0, 2.0, 4.0, 8.0, math.inf),
+    DEFAULT_PARTITION_M,
     (1.0, 2.0, 4.0, math.inf),
     (1.0, 2.0, math.inf),
     (1.0, math.inf),
     (2.0, 4.0, 8.0, 12.0, math.inf),
 )
-
-
-def validate_partition(partition_m: Sequence[float]) -> tuple[float, ...]:
-    """Checks and returns a partition as a tuple of floats."""
-    edges = tuple(float(e) for e in partition_m)
-    if not 2 <= len(edges) <= 255:  # bin indices are stored as uint8
-        raise ValueError(f"a partition needs 2 to 255 bins, got {len(edges)}: {list(partition_m)}")
-    if not math.isinf(edges[-1]) or edges[-1] < 0:
-        raise ValueError(f"a partition must end with inf, got {list(partition_m)}")
-    finite = edges[:-1]
-    if any(not math.isfinite(e) or e <= 0 for e in finite):
-        raise ValueError(f"partition edges must be finite and > 0 before the last, got {list(partition_m)}")
-    if any(b <= a for a, b in zip(finite, finite[1:])):
-        raise ValueError(f"partition edges must increase strictly, got {list(partition_m)}")
-    return edges
 
 
 def distance_to_bins(distance_m: np.ndarray, partition_m: Sequence[float] = DEFAULT_PARTITION_M) -> np.ndarray:

@@ -17,6 +17,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from datagen.spec import CameraSpec
+
 
 @dataclass(frozen=True)
 class Pose:
@@ -34,26 +36,8 @@ class Pose:
 
 
 @dataclass(frozen=True)
-class CameraConfig:
-    height_m: float = 0.88
-    hfov_deg: float = 79.0
-    width_px: int = 640
-    height_px: int = 480
-    map_stride: int = 4  # mapping at 160 x 120
-    min_depth_m: float = 0.5
-    max_depth_m: float = 5.0
-
-    def __post_init__(self) -> None:
-        if not 0 < self.hfov_deg < 180:
-            raise ValueError(f"hfov_deg must be in (0, 180), got {self.hfov_deg}")
-        if self.width_px < 1 or self.height_px < 1:
-            raise ValueError(f"image size must be positive, got {self.width_px} x {self.height_px}")
-        if self.map_stride < 1 or self.width_px % self.map_stride or self.height_px % self.map_stride:
-            raise ValueError(f"map_stride {self.map_stride} must divide {self.width_px} x {self.height_px}")
-        if not 0 <= self.min_depth_m < self.max_depth_m:
-            raise ValueError(f"need 0 <= min_depth_m < max_depth_m, got {self.min_depth_m}, {self.max_depth_m}")
-        if self.height_m <= 0:
-            raise ValueError(f"height_m must be > 0, got {self.height_m}")
+class CameraConfig(CameraSpec):
+    """The camera of datagen.spec (its numbers and validation) with the pinhole model."""
 
     @property
     def focal_px(self) -> float:

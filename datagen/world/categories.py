@@ -9,17 +9,16 @@ from __future__ import annotations
 
 import numpy as np
 
-SEMANTIC_CATEGORIES: tuple[str, ...] = (
-    "chair", "couch", "potted plant", "bed", "toilet", "tv",
-    "dining-table", "oven", "sink", "refrigerator",
-    "book", "clock", "vase", "cup", "bottle",
-)
+from datagen.spec import SPEC
+
+# The tables themselves are datagen.spec's; these names are what the code reads.
+SEMANTIC_CATEGORIES: tuple[str, ...] = SPEC.categories.semantic
 NUM_SEMANTIC = len(SEMANTIC_CATEGORIES)  # 15
-TARGET_CATEGORIES: tuple[str, ...] = SEMANTIC_CATEGORIES[:6]
+TARGET_CATEGORIES: tuple[str, ...] = SPEC.categories.targets
 NUM_TARGETS = len(TARGET_CATEGORIES)  # 6
 
 # The agent's map: obstacle, explored, then one channel per semantic category.
-MAP_CHANNELS: tuple[str, ...] = ("obstacle", "explored", *SEMANTIC_CATEGORIES)
+MAP_CHANNELS: tuple[str, ...] = SPEC.categories.map_channels
 NUM_MAP_CHANNELS = len(MAP_CHANNELS)  # 17
 
 LABEL_FLOOR = NUM_SEMANTIC       # 15

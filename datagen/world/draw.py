@@ -1,13 +1,12 @@
 """Draw procedural houses to PNG: semantic top-down map, and for one target the continuous
 ground-truth distance and its bins (like figure 3 of the paper).
 
-    python -m datagen.world.draw --split train --index 0 --target chair --out data/figures
-    python -m datagen.world.draw --split val --count 4 --target bed       # houses 0..3 of val
+    distnav draw --split train --index 0 --target chair --out data/figures    # = python -m datagen.world.draw
+    distnav draw --split val --count 4 --target bed       # houses 0..3 of val
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 from pathlib import Path
 
@@ -19,6 +18,7 @@ import numpy as np  # noqa: E402
 from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
+from datagen.stage_cli import save_config, stage_parser  # noqa: E402
 from datagen.world.bins import DEFAULT_PARTITION_M, distance_to_bins, validate_partition  # noqa: E402
 from datagen.world.categories import CATEGORY_COLORS_RGB, SEMANTIC_CATEGORIES, TARGET_CATEGORIES  # noqa: E402
 from datagen.world.geodesic import distance_map, target_sources  # noqa: E402
@@ -94,22 +94,24 @@ def draw_house(scene: Scene, topdown: TopDownMaps, target: str, path: Path, part
     return path
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     from datagen.world.houses import SPLIT_SEEDS, generate_house_with_topdown, house_seed
 
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--split", default="train", choices=list(SPLIT_SEEDS))
-    ap.add_argument("--index", type=int, default=0, help="first house index in the split")
+    ap = stage_parser(__doc__, prog)
+    ap.add_argument("--split", default="train", choices=list(SPLIT_SEEDS), help="procedural house split")
+    ap.add_argument("--index", type=int, default=0, help="first house index in the split (an index, not a seed)")
     ap.add_argument("--count", type=int, default=1, help="how many consecutive houses")
-    ap.add_argument("--target", default="chair", choices=list(TARGET_CATEGORIES))
-    ap.add_argument("--out", type=Path, default=Path("data/figures"))
+    ap.add_argument("--target", default="chair", choices=list(TARGET_CATEGORIES), help="the target whose distance and bins are drawn")
+    ap.add_argument("--out", type=str, default="data/figures", help="folder of the PNGs (and config.yaml)")
     args = ap.parse_args(argv)
     if args.count < 1:
         ap.error(f"--count must be >= 1, got {args.count}")
+    out = Path(args.out)
+    save_config(ap, args, out / "config.yaml")
     for i in range(args.index, args.index + args.count):
         seed = house_seed(args.split, i)
         scene, topdown = generate_house_with_topdown(seed)
-        path = draw_house(scene, topdown, args.target, args.out / f"house_{args.split}_{i:04d}_{args.target.replace(' ', '_')}.png")
+        path = draw_house(scene, topdown, args.target, out / f"house_{args.split}_{i:04d}_{args.target.replace(' ', '_')}.png")
         print(f"{path}  ({len(scene.rooms)} rooms, {len(scene.objects)} objects, targets {sorted(scene.categories_present() & set(TARGET_CATEGORIES))})")
 
 

@@ -1,8 +1,8 @@
 """First-hit ray casting on a triangle mesh with Embree (embreex), the engine trimesh uses.
 
-trimesh's `RayMeshIntersector.intersects_id` costs about 8 ms for the 19,200 rays of a
-160 x 120 frame, most of it recomputing hit locations we can get from the ray parameter;
-calling the embreex scene directly costs about 2 ms. Coordinates are shifted to the mesh's
+trimesh's `RayMeshIntersector.intersects_id` spends most of its time recomputing hit
+locations that the ray parameter already gives, so the embreex scene is called directly
+(several times faster per frame). Coordinates are shifted to the mesh's
 lower corner before the float32 conversion Embree needs, for precision.
 """
 

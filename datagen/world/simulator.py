@@ -9,7 +9,7 @@ pixel centres mapping uses (or at full 640 x 480): planar depth in metres (0 whe
 no return inside 0.5-5 m, as a real sensor), the semantic category of the hit face (-1 for
 structure, unlabelled obstacles and misses), and flat-shaded RGB. The semantic sensor is
 ground truth or a seeded simulated detector (datagen/world/detector.py). Collisions use the
-top-down obstacle map: the agent's disc (0.18 m) never enters an obstacle; a blocked
+top-down obstacle map: the agent's disc (radius 0.18 m) never enters an obstacle; a blocked
 forward step stops at contact, or slides along the obstacle, as configured.
 """
 
@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from datagen.spec import ACTION_NAMES, MOVE_FORWARD, SPEC, STOP, TURN_LEFT, TURN_RIGHT
 from datagen.world.camera import CameraConfig, Pose, camera_to_world
 from datagen.world.categories import NUM_SEMANTIC, label_colors_rgb
 from datagen.world.detector import DetectorConfig, SimulatedDetector
@@ -27,15 +28,14 @@ from datagen.world.raycast import RayCaster
 from datagen.world.scene import Scene
 from datagen.world.topdown import TopDownMaps, clear_of_obstacles
 
-STOP, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT = 0, 1, 2, 3
-ACTION_NAMES = ("STOP", "MOVE_FORWARD", "TURN_LEFT", "TURN_RIGHT")
+# The actions are datagen.spec's (STOP, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT), imported here too.
 
 
 @dataclass(frozen=True)
 class SimConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
-    forward_step_m: float = 0.25
-    turn_deg: float = 30.0
+    forward_step_m: float = SPEC.agent.forward_step_m
+    turn_deg: float = SPEC.agent.turn_deg
     collision: str = "stop"  # "stop": at contact; "slide": keep the free component of the step
     substep_m: float = 0.01  # resolution of the contact search
     semantic_mode: str = "gt"  # "gt" or "detector"

@@ -1,6 +1,6 @@
 """Co-occurrence statistics of the procedural world, measured over many houses.
 
-    python -m datagen.world.stats --houses 200 [--split train] [--json data/stats/world.json]
+    distnav stats --houses 200 [--split train] [--out data/stats]    # = python -m datagen.world.stats
 
 The numbers say how strong each tendency of DESIGN.md section 4 is in the generated
 houses (a tendency, not a rule); tests/test_houses.py keeps them inside bounds. A second
@@ -10,7 +10,6 @@ often than chance.
 
 from __future__ import annotations
 
-import argparse
 import json
 from collections import Counter
 from pathlib import Path
@@ -18,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from datagen.stage_cli import save_config, stage_parser
 from datagen.world.categories import TARGET_CATEGORIES
 from datagen.world.scene import Scene, SceneObject
 
@@ -146,13 +146,14 @@ def adjacency_lift(scenes: list[Scene]) -> dict[str, dict]:
     return out
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     from datagen.world.houses import SPLIT_SEEDS, generate_house, house_seed
 
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--houses", type=int, default=200)
-    ap.add_argument("--split", default="train", choices=list(SPLIT_SEEDS))
-    ap.add_argument("--json", type=Path, default=None, help="also write the numbers here")
+    ap = stage_parser(__doc__, prog)
+    ap.add_argument("--houses", type=int, default=200, help="houses measured (indices 0.. of the split)")
+    ap.add_argument("--split", default="train", choices=list(SPLIT_SEEDS), help="procedural house split")
+    ap.add_argument("--out", type=str, default="data/stats", help="folder of stats.json and config.yaml")
+    ap.add_argument("--json", type=str | None, default=None, help="also write the numbers to this file")
     args = ap.parse_args(argv)
     if args.houses < 1:
         ap.error(f"--houses must be >= 1, got {args.houses}")
@@ -164,9 +165,11 @@ def main(argv: list[str] | None = None) -> None:
     print("\nroom types joined by an opening: count, lift over independent placement")
     for key, v in sorted(lift.items(), key=lambda kv: -kv[1]["lift"]):
         print(f"{key:42s} {v['openings']:5d} {v['lift']:6.2f}")
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({**stats, "adjacency_lift": lift}, indent=2))
+    text = json.dumps({**stats, "adjacency_lift": lift}, indent=2)
+    for path in [Path(args.out) / "stats.json", *([Path(args.json)] if args.json else [])]:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    save_config(ap, args, Path(args.out) / "config.yaml")
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from datagen.spec import SPEC
 from datagen.world.categories import LABEL_CEILING, NUM_SEMANTIC
 from datagen.world.scene import Scene
 
@@ -25,12 +26,12 @@ _SHIFT = float(1 << _SHIFT_BITS)
 
 @dataclass(frozen=True)
 class TopDownConfig:
-    """Numbers of DESIGN.md section 2 that the top-down maps use."""
+    """The numbers the top-down maps use (datagen.spec's, and the floor test's own)."""
 
-    cell_size_m: float = 0.05
-    obstacle_min_height_m: float = 0.25  # the mapper's band starts 0.25 m above the floor
-    obstacle_max_height_m: float = 0.89  # camera height 0.88 m + 0.01 m
-    agent_radius_m: float = 0.18
+    cell_size_m: float = SPEC.map.cell_size_m
+    obstacle_min_height_m: float = SPEC.map.obstacle_min_height_m  # the mapper's band ...
+    obstacle_max_height_m: float = SPEC.obstacle_max_height_m  # ... up to camera height + 0.01 m
+    agent_radius_m: float = SPEC.agent.radius_m
     floor_max_height_m: float = 0.15  # an upward face lower than this is walkable floor
     floor_min_normal_z: float = 0.9  # ... if it is this close to horizontal
     margin_m: float = 0.5  # empty border around the scene in the grid

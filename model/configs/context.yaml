@@ -1,15 +1,23 @@
-# A wider view for the default model: the plain UNet sees 4.2 m around a cell (model/network.py),
-# too little for the 2-8 m bins that choose among frontiers. This run adds three residual
-# dilated blocks at the 1/8 level (dilations 2, 4, 8: a field of 309 cells, the whole
-# map for cells near its centre), initialises every other weight from make train-extra's last checkpoint
-# (the added blocks start as the identity, so step 0 is that model) and fine-tunes on both
-# stores: 3,000 steps, a warm-up of 100 and a cosine from 3e-4 down to 5 %. Exported to
-# data/exports/context (copy it to data/exports/default to ship it).
-# Given after default.yaml, continue.yaml and extra.yaml, it overrides the network, the
-# learning rate, the step budget and the run folder; a fresh run (step 0), not a resume.
-#   make train-context  # = python -m model.train.cli fit --config model/configs/default.yaml \
-#                       #     --config model/configs/continue.yaml --config model/configs/extra.yaml \
-#                       #     --config model/configs/context.yaml --model.init_from <last.ckpt of make train-extra>
+# The recipe of the shipped export (data/exports/shipped, its TRAINING.md), one config
+# chain: each training stage's YAMLs are the stage before's plus its own, and `make
+# reproduce` runs it (about 5 hours on 2 cores; it never writes data/exports/shipped):
+#   1. distnav data --config datagen/configs/default.yaml       -> data/datasets/default (30,000 samples)
+#   2. distnav train --config model/configs/default.yaml        -> data/runs/default  (steps 0 -> 4,000)
+#   3. ... default.yaml continue.yaml --ckpt_path <2's last.ckpt>
+#                                                               -> data/runs/continue (steps 4,000 -> 8,000)
+#   4. distnav data --config datagen/configs/extra.yaml         -> data/datasets/extra (60,000 samples)
+#   5. ... default.yaml continue.yaml extra.yaml --ckpt_path <3's last.ckpt>
+#                                                               -> data/runs/extra    (steps 8,000 -> 12,000)
+#   6. ... default.yaml continue.yaml extra.yaml context.yaml --model.init_from <5's last.ckpt>
+#                                                               -> data/runs/context, data/exports/context
+# This file is stage 6, the wider view: the plain UNet sees 4.2 m around a cell
+# (model/network.py), too little for the 2-8 m bins that choose among frontiers. This run
+# adds three residual dilated blocks at the 1/8 level (dilations 2, 4, 8: a field of 309
+# cells, the whole map for cells near its centre), initialises every other weight from
+# stage 5's last checkpoint (the added blocks start as the identity, so step 0 is that
+# model) and fine-tunes on both stores: 3,000 steps, a warm-up of 100 and a cosine from
+# 3e-4 down to 5 %. A fresh run (step 0), not a resume: it overrides the network, the
+# learning rate, the step budget, the run folder and the export.
 trainer:
   max_steps: 3000
   max_epochs: 2

@@ -1,10 +1,13 @@
 # The default training: this machine's CPU, the default dataset (`make data`), about an hour.
-# python -m model.train.cli fit --config model/configs/default.yaml
+# Stage 2 of `make reproduce` (the shipped export's chain: see model/configs/context.yaml).
+#   make train     # = distnav train --config model/configs/default.yaml
+# Writes data/runs/default/ and data/exports/default/ (never the tracked data/exports/shipped).
+# The distance partition is the model's default, DESIGN.md's [1, 2, 4, 8, inf] m (datagen/spec.py).
 seed_everything: 0
 trainer:
   accelerator: cpu
   devices: 1
-  precision: bf16-mixed     # measured faster than fp32 on this CPU (make bench-train)
+  precision: bf16-mixed     # measured faster than fp32 on this CPU (make bench BENCH=train)
   max_epochs: 2
   max_steps: 4000           # 32,000 samples, 1.2 epochs of the 27,000 training samples: ~1 h on 2 cores
   max_time: "00:01:10:00"   # a guard; the cosine schedule ends at max_steps
@@ -24,7 +27,6 @@ trainer:
       init_args: {monitor: val_loss, save_last: true, save_top_k: 1, filename: "best-{epoch}-{step}"}
 model:
   width: 16
-  partition_m: [1.0, 2.0, 4.0, 8.0, .inf]
   regression: false
   lr: 1.0e-3                # peak; 30 k samples: the paper's 1e-5 is for 1.2 M and barely moves here
   lr_schedule: cosine       # warm-up, then a cosine down to 5% of the peak at max_steps

@@ -1,5 +1,6 @@
 # The main job's short training (`make demo`): a few minutes on 2 CPU cores, on the small
 # demo dataset, so that a newcomer sees every stage once. Not a model to judge the method by.
+#   distnav train --config model/configs/demo.yaml      # writes data/demo/runs/ and data/demo/export/
 seed_everything: 0
 trainer:
   accelerator: cpu
@@ -19,7 +20,6 @@ trainer:
       init_args: {monitor: val_loss, save_last: true, save_top_k: 1, filename: "best-{epoch}-{step}"}
 model:
   width: 16
-  partition_m: [1.0, 2.0, 4.0, 8.0, .inf]
   regression: false
   lr: 1.0e-3
   channels_last: true

@@ -1,5 +1,7 @@
-# The paper's settings (Zhu, Zhao, Kong 2022): Adam, lr 1e-5, 1.2 M samples (`make data-paper`).
-# python -m model.train.cli fit --config model/configs/paper.yaml --trainer.devices=8 --trainer.strategy=ddp
+# The paper's settings (Zhu, Zhao, Kong 2022): Adam, lr 1e-5, 1.2 M samples
+# (`make data DATA=paper`, datagen/configs/paper.yaml). Writes data/runs/paper/ and data/exports/paper/.
+#   make train CONFIG=model/configs/paper.yaml TRAIN_ARGS="--trainer.devices=8 --trainer.strategy=ddp"
+#   (= distnav train --config model/configs/paper.yaml --trainer.devices=8 --trainer.strategy=ddp)
 seed_everything: 0
 trainer:
   accelerator: auto
@@ -19,7 +21,6 @@ trainer:
       init_args: {monitor: val_loss, save_last: true, save_top_k: 1, filename: "best-{epoch}-{step}"}
 model:
   width: 32
-  partition_m: [1.0, 2.0, 4.0, 8.0, .inf]
   lr: 1.0e-5
 data:
   stores: [data/datasets/paper]

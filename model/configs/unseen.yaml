@@ -2,17 +2,16 @@
 # while none of it is on the map (once one is, it drives to it); about half of the training
 # pairs (sample, target) have their target on the map already, and for them the distance is
 # a distance transform of the input: easy, and most of the loss's near-bin weight. Measured
-# on the validation houses with make train-context's export: near-bin precision / recall
+# on the validation houses with the context run's export: near-bin precision / recall
 # 0.80 / 0.91 where the target is on the map, 0.38 / 0.21 where it is not.
-# This run fine-tunes make train-context's model with the loss on the unseen pairs only
-# (seen_target_weight 0; val_loss_unseen and the val_unseen_* metrics are logged by every
-# run, so runs compare on it): 2,400 steps, warm-up 100, cosine 2e-4 down to 5 %.
-# Exported to data/exports/unseen (copy it to data/exports/default to ship it).
-# Given after default.yaml, continue.yaml, extra.yaml and context.yaml:
-#   make train-unseen  # = python -m model.train.cli fit --config model/configs/default.yaml \
-#                      #     --config model/configs/continue.yaml --config model/configs/extra.yaml \
-#                      #     --config model/configs/context.yaml --config model/configs/unseen.yaml \
-#                      #     --model.init_from <last.ckpt of make train-context>
+# This run fine-tunes the context run's model (stage 6 of make reproduce, model/configs/context.yaml)
+# with the loss on the unseen pairs only (seen_target_weight 0; val_loss_unseen and the
+# val_unseen_* metrics are logged by every run, so runs compare on it): 2,400 steps, warm-up
+# 100, cosine 2e-4 down to 5 %. An experiment, not part of the shipped export's chain (no
+# make target). Writes data/runs/unseen/ and data/exports/unseen/. Given after the chain:
+#   distnav train --config model/configs/default.yaml --config model/configs/continue.yaml \
+#       --config model/configs/extra.yaml --config model/configs/context.yaml \
+#       --config model/configs/unseen.yaml --model.init_from data/runs/context/tb/version_<newest>/checkpoints/last.ckpt
 trainer:
   max_steps: 2400
   max_epochs: 2

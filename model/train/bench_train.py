@@ -1,13 +1,12 @@
-"""Training benchmark (`make bench-train`): samples/s per precision and memory layout, the
+"""Training benchmark (`distnav bench train`): samples/s per precision and memory layout, the
 data pipeline alone, inference latency and peak memory, on this machine's CPU (and GPU
 when there is one); the plain UNet and, for width 16, the one with context blocks.
 
-    python -m model.train.bench_train [--store data/datasets/default] [--steps 6] [--batch 8]
+    distnav bench train [--store data/datasets/default] [--steps 6] [--batch 8]    # = python -m model.train.bench_train
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import resource
 import time
@@ -15,6 +14,8 @@ from pathlib import Path
 
 import torch
 
+from datagen.spec import SPEC
+from datagen.stage_cli import save_config, stage_parser
 from model.losses import bin_weights, bins_from_distance, weighted_ce_loss
 from model.network import DistanceUNet, UNetConfig
 
@@ -32,7 +33,7 @@ def train_speed(device: str, precision: str, channels_last: bool, width: int, ba
     x = (torch.rand(batch, 17, 240, 240, generator=g) < 0.1).float().to(device).contiguous(memory_format=fmt)
     dist = (torch.rand(batch, 6, 240, 240, generator=g) * 12).to(device)
     mask = torch.ones(batch, 240, 240, dtype=torch.bool, device=device)
-    bins = bins_from_distance(dist, (1, 2, 4, 8, float("inf")))
+    bins = bins_from_distance(dist, SPEC.default_partition_m)
     w = bin_weights(5, device)
     dtype = {"fp32": None, "bf16": torch.bfloat16, "fp16": torch.float16}[precision]
     times = []
@@ -82,11 +83,12 @@ def pipeline_speed(store: Path, samples: int = 200) -> float:
     return n / (time.perf_counter() - t0)
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--store", type=Path, default=Path("data/datasets/default"))
-    ap.add_argument("--steps", type=int, default=6)
-    ap.add_argument("--batch", type=int, default=8)
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
+    ap = stage_parser(__doc__, prog)
+    ap.add_argument("--store", type=str, default="data/datasets/default", help="a store for the data-pipeline figure (skipped if absent)")
+    ap.add_argument("--steps", type=int, default=6, help="timed optimizer steps per setting (after one warm-up step)")
+    ap.add_argument("--batch", type=int, default=8, help="samples per step")
+    ap.add_argument("--out", type=str, default="data/bench/train", help="folder of results.json and config.yaml")
     args = ap.parse_args(argv)
     devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
     res: dict = {"threads": torch.get_num_threads()}
@@ -102,10 +104,13 @@ def main(argv: list[str] | None = None) -> None:
             tag = "_context" if ctx else ""
             res[f"{dev}_w16{tag}_infer_ms_fp32"] = round(infer_ms(dev, 16, "fp32", ctx), 1)
             res[f"{dev}_w16{tag}_infer_ms_bf16"] = round(infer_ms(dev, 16, "bf16", ctx), 1)
-    if args.store.exists():
-        res["data_pipeline_samples_per_s_1_process"] = round(pipeline_speed(args.store), 1)
+    if Path(args.store).exists():
+        res["data_pipeline_samples_per_s_1_process"] = round(pipeline_speed(Path(args.store)), 1)
     res["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
     print(json.dumps(res, indent=2))
+    Path(args.out).mkdir(parents=True, exist_ok=True)
+    (Path(args.out) / "results.json").write_text(json.dumps(res, indent=2))
+    save_config(ap, args, Path(args.out) / "config.yaml")
 
 
 if __name__ == "__main__":

@@ -1,12 +1,15 @@
-"""`make train`: LightningCLI over DistanceModel and DistanceDataModule, then an export.
+"""`distnav train`: LightningCLI over DistanceModel and DistanceDataModule, then an export.
 
-    python -m model.train.cli fit --config model/configs/default.yaml
-    python -m model.train.cli fit --config model/configs/default.yaml --trainer.limit_train_batches=2
-    python -m model.train.cli fit --config model/configs/default.yaml --ckpt_path data/runs/default/.../last.ckpt
-    python -m model.train.cli fit --config model/configs/paper.yaml --trainer.devices=8 --trainer.strategy=ddp
+    distnav train --config model/configs/default.yaml          # = python -m model.train.cli fit --config ...
+    distnav train --config model/configs/default.yaml --trainer.limit_train_batches=2
+    distnav train --config model/configs/default.yaml --ckpt_path data/runs/default/.../last.ckpt
+    distnav train --config model/configs/paper.yaml --trainer.devices=8 --trainer.strategy=ddp
+    distnav train --help                                       # every setting with its default
 
-The resolved config is saved into each run's log folder; `--export_dir` (default in the
-YAML) receives config.json + model.safetensors after fitting.
+Several --config files compose in order (model/configs/continue.yaml after default.yaml,
+...; `make reproduce` runs the shipped export's chain). The resolved config is saved into
+each run's log folder; `--export_dir` (set in each YAML: data/exports/<config name>)
+receives config.json + model.safetensors after fitting.
 """
 
 from __future__ import annotations
@@ -14,12 +17,12 @@ from __future__ import annotations
 import json
 import os
 import platform
-import sys
 import time
 
 import torch
 from lightning.pytorch.cli import LightningCLI
 
+from datagen.stage_cli import invocation
 from model.train.datamodule import DistanceDataModule
 from model.train.module import DistanceModel
 
@@ -47,7 +50,7 @@ class DistanceCLI(LightningCLI):
             return
         metrics = {k: float(v) for k, v in self.trainer.callback_metrics.items() if torch.is_tensor(v) and v.numel() == 1}
         provenance = {
-            "command": " ".join(["python -m model.train.cli", *sys.argv[1:]]),
+            "command": invocation("model.train.cli"),
             "global_step": int(self.trainer.global_step),
             "metrics_at_step": self.model.validated_at_step,
             "epochs": int(self.trainer.current_epoch),

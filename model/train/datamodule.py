@@ -11,6 +11,7 @@ import lightning as L
 from torch.utils.data import DataLoader
 
 from datagen.dataset.store import complete_shards, open_store
+from datagen.spec import SPEC
 from model.train.dataset import ShardSamples, list_shards, split_by_house
 
 
@@ -23,7 +24,7 @@ class DistanceDataModule(L.LightningDataModule):
         val_fraction: float = 0.1,
         seed: int = 0,
         augment: bool = True,
-        frontier_radius_m: float = 1.0,
+        frontier_radius_m: float = SPEC.map.frontier_radius_m,
         shards_in_buffer: int = 2,
         pin_memory: bool = True,
         shuffle_seed: int | None = None,

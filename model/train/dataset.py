@@ -1,7 +1,7 @@
 """Shard-aware reading of dataset stores for training (torch only, no Lightning).
 
-Single-sample Zarr reads cost a few ms of overhead each, while a whole shard (one house,
-`samples_per_shard` samples) comes in one read, about 10x cheaper per sample. So the
+Every Zarr read carries a fixed overhead, while a whole shard (one house,
+`samples_per_shard` samples) comes in one read, far cheaper per sample. So the
 dataset iterates over shards: each epoch the shards are shuffled (seeded by epoch), split
 between distributed ranks and loader workers, read `shards_in_buffer` at a time and
 shuffled inside that buffer.
@@ -24,6 +24,7 @@ from torch.utils.data import IterableDataset, get_worker_info
 
 from datagen.dataset.store import HouseGTCache, layout_of, open_store, unpack_maps
 from datagen.explore.frontier import near_frontier_mask
+from datagen.spec import SPEC
 
 ShardKey = tuple[int, int]  # (store index, shard index)
 
@@ -65,7 +66,7 @@ def split_by_house(keys: list[ShardKey], house: dict, val_fraction: float, seed:
 
 class ShardSamples(IterableDataset):
     def __init__(
-        self, stores: Sequence[str], shards: Sequence[ShardKey], frontier_radius_m: float = 1.0,
+        self, stores: Sequence[str], shards: Sequence[ShardKey], frontier_radius_m: float = SPEC.map.frontier_radius_m,
         shuffle: bool = True, augment: bool = False, seed: int = 0, shards_in_buffer: int = 2,
         equal_ranks: bool = True,
     ):

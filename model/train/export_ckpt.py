@@ -1,26 +1,25 @@
 """Export a training checkpoint (e.g. the best one of a run that was stopped) as a navigator
 export, with its validation metrics measured afresh on the run's own validation houses.
 
-    python -m model.train.export_ckpt data/runs/default/tb/version_2/checkpoints/best-*.ckpt data/exports/default
-        [--limit-val-batches 60] [--precision bf16-mixed]
+    distnav export data/runs/default/tb/version_2/checkpoints/best-*.ckpt data/exports/default_best
+        [--limit-val-batches 60] [--precision bf16-mixed]        # = python -m model.train.export_ckpt
 
-`make train` exports at the end of fit by itself; this is for any other checkpoint. The
+`distnav train` exports at the end of fit by itself; this is for any other checkpoint. The
 data settings (stores, split seed, validation fraction) come from the checkpoint's saved
 data-module hyperparameters, so the validation houses are the run's.
 """
 
 from __future__ import annotations
 
-import argparse
 import inspect
 import json
 import platform
-import sys
 from pathlib import Path
 
 import lightning as L
 import torch
 
+from datagen.stage_cli import invocation, stage_parser
 from model.train.datamodule import DistanceDataModule
 from model.train.module import DistanceModel
 
@@ -40,7 +39,7 @@ def export_checkpoint(ckpt: Path, out: Path, limit_val_batches: int = 60, precis
     trainer.validate(model, datamodule=dm, verbose=False)
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items() if torch.is_tensor(v) and v.numel() == 1}
     provenance = {
-        "command": " ".join(["python -m model.train.export_ckpt", *sys.argv[1:]]),
+        "command": invocation("model.train.export_ckpt"),
         "checkpoint": str(ckpt),
         "global_step": int(raw.get("global_step", -1)),
         "epochs": int(raw.get("epoch", -1)),
@@ -54,14 +53,14 @@ def export_checkpoint(ckpt: Path, out: Path, limit_val_batches: int = 60, precis
     return path
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("checkpoint", type=Path)
-    ap.add_argument("out", type=Path)
-    ap.add_argument("--limit-val-batches", type=int, default=60)
-    ap.add_argument("--precision", default="bf16-mixed")
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
+    ap = stage_parser(__doc__, prog)
+    ap.add_argument("checkpoint", type=str, help="a Lightning checkpoint of distnav training (.ckpt)")
+    ap.add_argument("out", type=str, help="the export folder to write (config.json + model.safetensors)")
+    ap.add_argument("--limit-val-batches", type=int, default=60, help="validation batches of the run's held-out houses")
+    ap.add_argument("--precision", default="bf16-mixed", help="Lightning precision of the validation")
     a = ap.parse_args(argv)
-    export_checkpoint(a.checkpoint, a.out, a.limit_val_batches, a.precision)
+    export_checkpoint(Path(a.checkpoint), Path(a.out), a.limit_val_batches, a.precision)
 
 
 if __name__ == "__main__":

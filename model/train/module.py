@@ -15,8 +15,9 @@ from pathlib import Path
 import lightning as L
 import torch
 
+from datagen.spec import SPEC
 from datagen.world.bins import DEFAULT_PARTITION_M, validate_partition
-from datagen.world.categories import MAP_CHANNELS, TARGET_CATEGORIES
+from datagen.world.categories import TARGET_CATEGORIES
 from model.export import ExportConfig, load_export, save_export
 from model.losses import (
     bin_weights,
@@ -55,11 +56,7 @@ def _read_source(path: Path) -> tuple[dict[str, torch.Tensor], tuple[float, ...]
             net, cfg = load_export(path)
         except (FileNotFoundError, ValueError) as e:
             raise type(e)(f"init_from {path}: {e}") from e
-        # same shapes in another order would load and mean other channels or targets
-        for name, theirs, ours in (("map_channels", cfg.map_channels, MAP_CHANNELS),
-                                   ("target_categories", cfg.target_categories, TARGET_CATEGORIES)):
-            if tuple(theirs) != tuple(ours):
-                raise ValueError(f"init_from {path}: config.json {name} {list(theirs)} differ from this distnav's {list(ours)}")
+        # same shapes in another channel or target order: load_export refused it (datagen.spec)
         return net.state_dict(), cfg.partition_m
     if not path.is_file():
         raise FileNotFoundError(f"init_from {path}: no such export folder or checkpoint")
@@ -104,7 +101,7 @@ class DistanceModel(L.LightningModule):
     def __init__(
         self,
         width: int = 16,
-        partition_m: list[float] = [1.0, 2.0, 4.0, 8.0, math.inf],  # noqa: B006 (CLI literal)
+        partition_m: list[float] = list(DEFAULT_PARTITION_M),  # noqa: B006 (a list, as the CLI reads it)
         regression: bool = False,
         max_distance_m: float = 12.0,
         lr: float = 1e-3,
@@ -113,7 +110,7 @@ class DistanceModel(L.LightningModule):
         warmup_steps: int = 0,
         min_lr_fraction: float = 0.05,
         channels_last: bool = True,
-        frontier_radius_m: float = 1.0,
+        frontier_radius_m: float = SPEC.map.frontier_radius_m,
         log_images: bool = True,
         context_dilations: list[int] = [],  # noqa: B006 (CLI literal); see model/network.py
         init_from: str | None = None,

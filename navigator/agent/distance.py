@@ -1,7 +1,7 @@
 """Where the navigator's distance map comes from: the trained model (an export) or, for the
 Oracle, the ground truth.
 
-    source = ModelDistance.from_export("data/exports/default")
+    source = ModelDistance.from_export("data/exports/shipped")
     pred = source.predict(local_map, local_grid)      # Prediction: metres, bins, "far"
 
 A bin prediction becomes metres for the strategies' argmin in one of two ways (DESIGN.md
@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from datagen.world.bins import DEFAULT_PARTITION_M, bin_midpoints_m, distance_to_bins, validate_partition
-from datagen.world.categories import MAP_CHANNELS, TARGET_CATEGORIES
+from datagen.world.categories import MAP_CHANNELS
 from datagen.world.topdown import GridSpec
 
 BIN_VALUES = ("expected", "midpoint")
@@ -39,7 +39,7 @@ class Prediction:
     (n_T, S, S) bool in the last (open) bin. It is made from a bin model's logits or from
     metres (the regression model, the ground truth: the bins of the metres), and each field
     is computed on first use, so a caller that needs one target (`target_value_m`,
-    `target_far`) does not pay for all six (about 7 ms per step on 2 CPU cores)."""
+    `target_far`) does not pay for all six."""
 
     def __init__(self, partition_m: tuple[float, ...], value_m: np.ndarray | None = None,
                  logits: torch.Tensor | None = None, mids: torch.Tensor | None = None, bin_value: str = "expected"):
@@ -110,17 +110,13 @@ class DistanceSource(Protocol):
 
 
 class ModelDistance:
-    """The exported UNet on the CPU (or a given device). bf16 autocast on CPU halves the
-    latency of the width-16 network (15 ms against 31 ms per map on 2 cores, make
-    bench-train) and leaves the argmax bins practically unchanged."""
+    """The exported UNet on the CPU (or a given device). bf16 autocast on CPU about halves
+    the network's latency (`distnav bench train` measures it) and leaves the argmax bins
+    practically unchanged."""
 
     def __init__(self, net: torch.nn.Module, config, device: str = "cpu", bf16: bool = True, bin_value: str = "expected"):
         if bin_value not in BIN_VALUES:
             raise ValueError(f"bin_value must be one of {BIN_VALUES}, got {bin_value!r}")
-        if tuple(config.map_channels) != MAP_CHANNELS:
-            raise ValueError(f"export map channels {list(config.map_channels)} differ from this distnav's {list(MAP_CHANNELS)}")
-        if tuple(config.target_categories) != TARGET_CATEGORIES:
-            raise ValueError(f"export targets {list(config.target_categories)} differ from {list(TARGET_CATEGORIES)}")
         self.net, self.config, self.device = net, config, torch.device(device)
         self.bf16, self.bin_value = bf16, bin_value
         self.regression = config.partition_m is None

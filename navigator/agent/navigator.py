@@ -1,12 +1,17 @@
 """The navigator: a trained distance model (or the ground truth, or nothing) driving an
 agent to an object of a goal category.
 
-    nav = Navigator.from_export("data/exports/default", strategy="cf")
+    nav = Navigator.from_export("data/exports/shipped", strategy="cf")
     nav.reset("chair")
     while True:
         action = nav.act(obs)       # obs: depth, semantic labels or masks, RGB, pose
+        step = nav.record           # what this step did and saw (navigator/agent/record.py)
         if action == STOP: break
         obs = robot.step(action)
+
+`reset(goal_category)` and `act(observation)` are the whole interface; `record`, the
+StepRecord of the last act() (None after reset), is what an evaluator or a figure reads:
+mode, goal, the latest prediction and where and when it was made, timing per stage.
 
 Each step: the mapper adds the frame to the 17-channel map; the distance model re-predicts
 the local map every `predict_every_steps` (default every step) from the end of the
@@ -36,22 +41,22 @@ from __future__ import annotations
 
 import math
 import time
-from collections import defaultdict
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from datagen.explore.actions import MOVE_FORWARD, STOP, TURN_LEFT
 from datagen.explore.exploration import ExplorationObs, FrontierExp, FrontierExpConfig, RandomExp, RandomExpConfig, stamp_disk
 from datagen.explore.frontier import near_frontier_mask
 from datagen.explore.mapper import EXPLORED, OBSTACLE, MapperConfig, SemanticMapper
 from datagen.explore.planner import FMMPlanner, PlannerConfig
+from datagen.spec import MOVE_FORWARD, SPEC, STOP, TURN_LEFT
 from datagen.world.camera import Pose
 from datagen.world.categories import NUM_SEMANTIC, TARGET_CATEGORIES, target_index
 from navigator.agent.distance import BIN_VALUES, DistanceSource, ModelDistance, Prediction, smooth_value
 from navigator.agent.doors import DoorClassifier
 from navigator.agent.observation import parse_observation
+from navigator.agent.record import StageClock, StepRecord, nearest_cell, read_only
 from navigator.agent.stall import StallConfig, StallMonitor
 from navigator.agent.strategies import select_goal
 from navigator.agent.targets import add_votes, big_pieces, nearest_cell_m, plurality, support_region, trusted_cells
@@ -68,18 +73,17 @@ class NavigatorConfig:
     # The goal's predicted distance smoothed with a Gaussian of this sigma before the
     # argmin (navigator.agent.distance.smooth_value), so that a region of low values wins over
     # one cell's; 0: none (the strategies of DESIGN.md read literally). 0.5 m was chosen
-    # on 90 validation episodes (Ours-CF SPL 0.629 against 0.586 unsmoothed) before any
-    # test run, and confirmed on 240 test episodes (README). Not for the Oracle, whose
-    # distance is the ground truth.
+    # on validation episodes before any test run (reports/2026-12-13-value-smoothing.md).
+    # Not for the Oracle, whose distance is the ground truth.
     value_smoothing_m: float = 0.5
-    frontier_radius_m: float = 1.0  # B_exp
+    frontier_radius_m: float = SPEC.map.frontier_radius_m  # B_exp
     door_sector_deg: float = 120.0
     door_threshold: float = 0.5
-    goal_keep_margin_m: float = 1.0  # hysteresis of the mid-term goal (README: 0.25 m is worse)
+    goal_keep_margin_m: float = 1.0  # hysteresis of the mid-term goal: each switch costs a new field and a turn
     # CF / DEF: predicted distances within this of the best are a tie, broken by planner
-    # distance. Chosen on 90 validation episodes (SPL 0.494 / 0.518 / 0.507 at 0.001 / 0.5 /
-    # 1 m): with a flat prediction (a target far away) a hair's difference sent the agent
-    # across the map and back.
+    # distance: with a flat prediction (a target far away) a hair's difference would send the
+    # agent across the map and back. Chosen on validation episodes
+    # (reports/2026-12-12-navigator-first-choices.md).
     goal_tie_m: float = 0.5
     goal_done_radius_m: float = 0.75  # a reached or failed mid-term goal rules out this disk
     # Goal cells are trusted when seen as the goal category in >= target_min_votes frames
@@ -93,17 +97,17 @@ class NavigatorConfig:
     target_min_vote_fraction: float = 0.25
     # And, with target_plurality, only where no other category was labelled in more frames
     # (a bed that the detector called "couch" in 2 of 8 frames and "bed" in 6 is a bed):
-    # unlike a higher share of all frames, misses do not count against a goal. Chosen on
-    # 270 validation episodes (every method alike; success Ours-CF 0.967 -> 0.970,
-    # RandomExp 0.941 -> 0.952, none lost). False: the votes and the share alone.
+    # unlike a higher share of all frames, misses do not count against a goal. Every method
+    # alike; chosen on validation episodes (reports/2026-12-13-plurality.md). False: the
+    # votes and the share alone.
     target_plurality: bool = True
     min_target_cells: int = 4
     # A sighting to verify: goal-category cells that one frame labelled (a piece of >=
     # min_target_cells) but that are not trusted yet. Every method alike drives towards it
     # until it is trusted (then it is the goal), reached, unreachable, or seen in more than
     # verify_max_misses frames without the label: a goal seen in a single frame while the
-    # agent turned by would otherwise be left behind. Chosen on 270 validation episodes (SPL
-    # +0.022 for Ours-CF, +0.027 for RandomExp). False: single sightings are ignored.
+    # agent turned by would otherwise be left behind. Chosen on validation episodes
+    # (reports/2026-12-13-verified-sightings.md). False: single sightings are ignored.
     verify_sightings: bool = True
     verify_max_misses: int = 2
     # The goal region adds to the goal cells the low (not tall, see datagen/explore/mapper.py)
@@ -203,8 +207,8 @@ class Navigator:
         self.mode = "start"
         self.door_prob = 0.0
         self.collisions = 0
-        # seconds per module over the episode (the evaluator's table IV)
-        self.timing_s: dict[str, float] = defaultdict(float)
+        self._record: StepRecord | None = None
+        self._clock = StageClock()
 
     def _start(self, pose: Pose) -> None:
         cfg = self.config
@@ -224,6 +228,8 @@ class Navigator:
         self._far = np.ones(shape, bool)
 
     def act(self, obs) -> int:
+        """The action for this observation (see the module docstring); `record` then
+        describes the step."""
         if self.goal_category is None:
             raise RuntimeError("call reset(goal_category) before act()")
         cfg = self.config
@@ -239,23 +245,43 @@ class Navigator:
                 rc = self.mapper.agent_rc(pose)
                 for p in (self.planner, self.random.planner, self.frontier.planner):
                     p.record_collision(rc, pose.heading_deg)
-        tm = self.timing_s
-        t0 = time.perf_counter()
-        self.mapper.update(depth, labels, pose)
-        self._vote(labels)
-        t1 = time.perf_counter()
-        tm["semantic mapping"] += t1 - t0
+        self._clock = clock = StageClock()
+        with clock.timed("semantic mapping"):
+            self.mapper.update(depth, labels, pose)
+            self._vote(labels)
         if self.door_classifier is not None:
             self.door_prob = float(self.door_classifier(rgb, depth, pose))
         if self.distance is not None and self._prediction_step():
             self._prediction_due = True  # made where a goal is chosen (see _decide)
-        t2 = time.perf_counter()
-        predicted_s = tm["distance prediction"]
+        t0 = time.perf_counter()
         action = self._decide(pose)
-        tm["goal selection + planning"] += time.perf_counter() - t2 - (tm["distance prediction"] - predicted_s)
+        clock.add("planning", time.perf_counter() - t0 - clock.get("distance prediction") - clock.get("goal selection"))
+        self._record = self._make_record(action, pose)
         self.step += 1
         self._last_action, self._last_pose = action, pose
         return action
+
+    @property
+    def record(self) -> StepRecord | None:
+        """The StepRecord of the last act() (navigator/agent/record.py); None after reset()."""
+        return self._record
+
+    def _make_record(self, action: int, pose: Pose) -> StepRecord:
+        """This step's StepRecord, after the decision (the step not counted yet)."""
+        origin = self.mapper.local_origin_rc
+        agent = self.mapper.agent_local_rc(pose)
+        goal = self.goal_rc
+        if self.mode in ("target", "stop"):  # the goal category's cell nearest to the agent
+            goal = nearest_cell(self._target, (agent[0] + origin[0], agent[1] + origin[1]))
+        dist = self._goal_distance_view()
+        return StepRecord(
+            step=self.step, action=action, mode=self.mode, goal_category=self.goal_category, goal_rc=goal, pose=pose,
+            local_map=read_only(self.mapper.local_map), local_origin_rc=origin, local_grid=self.mapper.local_grid,
+            agent_rc=(float(agent[0]), float(agent[1])), prediction=self.prediction,
+            prediction_origin_rc=self.prediction_origin_rc, prediction_step=self.prediction_step,
+            goal_distance_m=None if dist is None else read_only(dist), target_distance_m=self.target_distance_m,
+            door_prob=self.door_prob, collisions=self.collisions, timing_ms=self._clock.ms(),
+        )
 
     # -- internals ------------------------------------------------------------------------
     def _prediction_step(self) -> bool:
@@ -265,7 +291,6 @@ class Navigator:
         return k >= 0 and k % self.config.predict_every_steps == 0
 
     def _predict(self) -> None:
-        t0 = time.perf_counter()
         self._prediction_due = False
         self.prediction_step = self.step
         self.prediction = self.distance.predict(self.model_input(), self.mapper.local_grid)
@@ -279,7 +304,6 @@ class Navigator:
             value = smooth_value(value, self.config.value_smoothing_m / self.config.planner.cell_size_m)
         self._value[r0 : r0 + n, c0 : c0 + n] = value
         self._far[r0 : r0 + n, c0 : c0 + n] = self.prediction.target_far(t)
-        self.timing_s["distance prediction"] += time.perf_counter() - t0
 
     def _vote(self, labels: np.ndarray) -> None:
         """Count this frame into the votes (navigator.agent.targets.add_votes)."""
@@ -298,14 +322,14 @@ class Navigator:
         m[2:] &= self.trusted(self.votes[:, r0 : r0 + n, c0 : c0 + n], self.band_votes[r0 : r0 + n, c0 : c0 + n])
         return m
 
-    def goal_distance_local(self) -> np.ndarray | None:
+    def _goal_distance_view(self) -> np.ndarray | None:
         """The latest distance map of the goal category (metres) under the current local
-        window, inf where it has no prediction; None before the first prediction."""
+        window, inf where it has no prediction (a view); None before the first prediction."""
         if self.prediction is None:
             return None
         r0, c0 = self.mapper.local_origin_rc
         n = self.config.mapper.local_size_cells
-        return self._value[r0 : r0 + n, c0 : c0 + n].copy()
+        return self._value[r0 : r0 + n, c0 : c0 + n]
 
     def target_mask(self) -> np.ndarray:
         """The trusted goal-category cells (see NavigatorConfig), minus unreachable ones."""
@@ -341,7 +365,7 @@ class Navigator:
         g = self.mapper.global_map
         obstacle, explored = g[OBSTACLE], g[EXPLORED]
         rc, hd = self.mapper.agent_rc(pose), pose.heading_deg
-        target = self.target_mask()
+        target = self._target = self.target_mask()  # the record's goal in "target" and "stop" mode
         if target.any():
             # exact: the object's approach on the fine field all the way (FMMPlanner.plan)
             res = self.planner.plan(obstacle, explored, self.goal_region(target), rc, hd, exact=True)
@@ -396,7 +420,8 @@ class Navigator:
         # in place; it stays due until a step gets here.
         fresh = self._prediction_due
         if fresh:
-            self._predict()
+            with self._clock.timed("distance prediction"):
+                self._predict()
         for _ in range(2):  # the chosen goal, then at most one re-choice in this step
             if self.goal_rc is None or fresh:
                 self._choose(obstacle, explored, rc, hd)
@@ -427,11 +452,8 @@ class Navigator:
         self.planner.reset_goal()
 
     def _choose(self, obstacle: np.ndarray, explored: np.ndarray, rc, hd: float) -> None:
-        t0 = time.perf_counter()
-        try:
+        with self._clock.timed("goal selection"):
             self._choose_goal(obstacle, explored, rc, hd)
-        finally:
-            self.timing_s["goal selection"] += time.perf_counter() - t0
 
     def _choose_goal(self, obstacle: np.ndarray, explored: np.ndarray, rc, hd: float) -> None:
         cfg = self.config

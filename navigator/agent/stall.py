@@ -27,7 +27,8 @@ STALL_FALLBACKS = ("frontier", "random")
 
 @dataclass(frozen=True)
 class StallConfig:
-    # 50 steps, 1 m^2, 50 steps of FrontierExp: chosen on 270 validation episodes (README);
+    # 50 steps, 1 m^2, 50 steps of FrontierExp: chosen on validation episodes
+    # (reports/2026-12-13-stall-fallback.md);
     # 0: no stall detection (DESIGN.md's strategies read literally)
     window_steps: int = 50
     min_gain_m2: float = 1.0

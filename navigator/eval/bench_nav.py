@@ -1,7 +1,7 @@
-"""Navigator latency benchmark (`make bench-nav`): per-module milliseconds per step in the
+"""Navigator latency benchmark (`distnav bench nav`): per-module milliseconds per step in the
 form of the paper's table IV, for Ours-CF with the simulated detector, in one process.
 
-    python -m navigator.eval.bench_nav [--export data/exports/default] [--houses 2] [--threads 2 1]
+    distnav bench nav [--export data/exports/shipped] [--houses 2] [--threads 2 1]    # = python -m navigator.eval.bench_nav
 
 One process, `--threads` torch threads (the evaluator's workers use 1 each); the simulator's
 rendering is timed apart, since the paper's total leaves the sensor out.
@@ -9,11 +9,12 @@ rendering is timed apart, since the paper's total leaves the sensor out.
 
 from __future__ import annotations
 
-import argparse
 import json
+from pathlib import Path
 
 import torch
 
+from datagen.stage_cli import save_config, stage_parser
 from navigator.eval.episodes import SuiteConfig, make_episodes
 from navigator.eval.evaluate import timing_ms
 from navigator.eval.report import timing_markdown
@@ -27,17 +28,18 @@ def bench(export: str, houses: int, threads: int, max_steps: int) -> dict:
     timing: dict[str, float] = {}
     for e in make_episodes(suite):
         runs = run_house(cfg, e.house_seed, [e])
-        for k, v in runs.timing_s.items():
+        for k, v in runs.timing_ms.items():
             timing[k] = timing.get(k, 0.0) + v
     return timing_ms(timing, "Ours-CF")
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--export", default="data/exports/default")
-    ap.add_argument("--houses", type=int, default=2)
-    ap.add_argument("--max-steps", type=int, default=200)
-    ap.add_argument("--threads", type=int, nargs="+", default=[2, 1])
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
+    ap = stage_parser(__doc__, prog)
+    ap.add_argument("--export", default=EvalConfig.export, help="the export folder Ours-CF runs with")
+    ap.add_argument("--houses", type=int, default=2, help="test houses, one episode each")
+    ap.add_argument("--max-steps", type=int, default=200, help="the step budget of an episode (actions)")
+    ap.add_argument("--threads", type=int, nargs="+", default=[2, 1], help="torch thread counts, one measurement each")
+    ap.add_argument("--out", type=str, default="data/bench/nav", help="folder of results.json and config.yaml")
     a = ap.parse_args(argv)
     out = {}
     for t in a.threads:
@@ -47,6 +49,9 @@ def main(argv: list[str] | None = None) -> None:
         print(timing_markdown({k: v for k, v in ms.items() if not k.startswith("simulator")}))
         print(f"simulator + evaluator: {ms['simulator + evaluator']:.1f} ms per step\n", flush=True)
     print(json.dumps(out, indent=2))
+    Path(a.out).mkdir(parents=True, exist_ok=True)
+    (Path(a.out) / "results.json").write_text(json.dumps(out, indent=2))
+    save_config(ap, a, Path(a.out) / "config.yaml")
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from datagen.explore.mapper import MapperConfig
+from datagen.spec import SPEC
 from datagen.world.categories import TARGET_CATEGORIES
 from datagen.world.geodesic import findable_distance_maps as findable_gt
 from datagen.world.geodesic import findable_ids, target_distance_maps
@@ -40,12 +41,12 @@ from datagen.world.topdown import TopDownMaps
 class SuiteConfig:
     split: str = "test"
     first_house: int = 0
-    num_houses: int = 20  # 60 episodes: make eval (all 12 rows) in about 25 min on 2 cores
+    num_houses: int = 20  # x episodes_per_house = 60 episodes, several in every column of table II
     episodes_per_house: int = 3
     seed: int = 0
-    success_distance_m: float = 1.0
+    success_distance_m: float = SPEC.agent.success_distance_m
     min_start_margin_m: float = 1.0
-    max_steps: int = 500
+    max_steps: int = SPEC.agent.max_steps
     min_band_overlap_m: float = 0.1  # a findable goal object reaches this far into the semantic band
 
     def __post_init__(self) -> None:

@@ -1,6 +1,7 @@
-"""`make eval`: every method on the same ObjectNav episodes in held-out houses, one report.
+"""`distnav eval`: every method on the same ObjectNav episodes in held-out houses, one report.
 
-    python -m navigator.eval.evaluate --export data/exports/default --out data/eval/default
+    distnav eval --config navigator/configs/default.yaml       # = python -m navigator.eval.evaluate ...
+    distnav eval --export data/exports/shipped --out data/eval/default
         [--houses 12] [--episodes-per-house 3] [--workers 2] [--methods Ours-CF FrontierExp]
         [--semantics detector gt] [--ablation data/ablate/*/export] [--figures 2]
         [--figure-episodes 7 --figure-methods Ours-CF Oracle]   # figures of a chosen episode
@@ -12,13 +13,12 @@ Outputs under --out: episodes.json (the fixed episode list), results.json (every
 the summary, the paired differences, timing), report.md (table II with bootstrap 95%
 intervals and episode counts, Ours-CF against the baselines with paired-bootstrap
 intervals, table I measured during navigation, table III for --ablation exports, table IV
-timing and episodes per hour), figures/ (an MP4 and a PNG strip per figure episode).
+timing and episodes per hour), figures/ (an MP4 and a PNG strip per figure episode),
+config.yaml (the settings resolved from --config and the flags: `--config` it to rerun).
 """
 
 from __future__ import annotations
 
-import argparse
-import math
 import sys
 import time
 from collections import defaultdict
@@ -29,7 +29,10 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from datagen.spec import SPEC
+from datagen.stage_cli import invocation, save_config, stage_parser
 from navigator.agent.navigator import NavigatorConfig
+from navigator.agent.record import TIMING_STAGES
 from navigator.eval.episodes import EpisodeSpec, SuiteConfig, make_episodes, save_episodes
 from navigator.eval.report import (
     paired_differences,
@@ -71,25 +74,20 @@ def _merge(parts: list[Runs]) -> Runs:
         total.records += p.records
         for k, v in p.confusion.items():
             total.confusion[k] = total.confusion.get(k, 0) + v
-        for k, v in p.timing_s.items():
+        for k, v in p.timing_ms.items():
             timing[k] += v
-    total.timing_s = dict(timing)
+    total.timing_ms = dict(timing)
     total.records.sort(key=lambda r: (r["method"], r["episode_id"]))
     return total
 
 
-def timing_ms(timing_s: dict[str, float], label: str) -> dict[str, float]:
-    """Per-step milliseconds of one method, in table IV's rows."""
-    steps = timing_s.get(f"{label}:steps", 0)
+def timing_ms(sums_ms: dict[str, float], label: str) -> dict[str, float]:
+    """Per-step milliseconds of one method, in table IV's rows, from Runs.timing_ms."""
+    steps = sums_ms.get(f"{label}:steps", 0)
     if not steps:
         return {}
-    ms = lambda k: 1000.0 * timing_s.get(f"{label}:{k}", 0.0) / steps  # noqa: E731
-    out = {
-        "semantic mapping": ms("semantic mapping"),
-        "distance prediction": ms("distance prediction"),
-        "goal selection": ms("goal selection"),
-        "planning": ms("goal selection + planning") - ms("goal selection"),
-    }
+    ms = lambda k: sums_ms.get(f"{label}:{k}", 0.0) / steps  # noqa: E731
+    out = {k: ms(k) for k in TIMING_STAGES}
     out["total"] = total = sum(out.values())
     out["simulator + evaluator"] = ms("wall") - total
     return out
@@ -173,7 +171,7 @@ def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: di
     for ours, against in comparisons(cfg.methods, cfg.semantics):
         diffs += paired_differences(runs.records, ours, against)
     sections: dict[str, str] = {}
-    cmd = "python -m navigator.eval.evaluate " + " ".join(sys.argv[1:]) if sys.argv and "evaluate" in sys.argv[0] else "navigator.eval.evaluate.evaluate()"
+    cmd = invocation("navigator.eval.evaluate") if "evaluate" in sys.argv[0] or invocation().startswith("distnav") else "navigator.eval.evaluate.evaluate()"
     n_runs = len(runs.records)
     sections["Setup"] = "\n".join([
         f"- command: `{cmd}`",
@@ -194,7 +192,7 @@ def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: di
     ])
     main_export = cfg.export if cfg.export in runs.confusion else next(iter(runs.confusion), None)
     if main_export is not None:
-        part = exports[main_export]["partition_m"] or (1.0, 2.0, 4.0, 8.0, math.inf)
+        part = exports[main_export]["partition_m"] or SPEC.default_partition_m
         sections["Distance prediction during navigation (table I)"] = (
             f"Bins of `{main_export}` on B_exp of the local map against the ground truth, all six targets, "
             f"every {cfg.confusion_every_steps} steps of the detector rows.\n\n" + table_i_markdown(runs.confusion[main_export], part)
@@ -215,11 +213,11 @@ def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: di
             "Validation precision / recall of each export, and Ours-CF navigation with it (detector semantics).\n\n"
             + table_iii_markdown(rows)
         )
-    tm = timing_ms(runs.timing_s, "Ours-CF")
+    tm = timing_ms(runs.timing_ms, "Ours-CF")
     if tm:
         sections["Timing (table IV)"] = (
             "Per step, Ours-CF, measured inside the evaluation (one torch thread per worker process, "
-            f"{cfg.workers} processes on this machine); `make bench-nav` measures one process alone.\n\n"
+            f"{cfg.workers} processes on this machine); `distnav bench nav` measures one process alone.\n\n"
             + timing_markdown({k: v for k, v in tm.items() if not k.startswith("simulator")})
             + f"\nRendering, detector and bookkeeping of the evaluator add {tm['simulator + evaluator']:.1f} ms per step.\n"
         )
@@ -233,52 +231,62 @@ def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: di
     return {"summary": summary, "diffs": diffs, "timing_ms": tm, "wall_s": wall_s, "records": runs.records}
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--export", default="data/exports/default")
-    ap.add_argument("--out", default="data/eval/default")
-    ap.add_argument("--split", default="test", choices=["test", "val"])
-    ap.add_argument("--first-house", type=int, default=0)
-    ap.add_argument("--houses", type=int, default=SuiteConfig.num_houses)
-    ap.add_argument("--episodes-per-house", type=int, default=SuiteConfig.episodes_per_house)
-    ap.add_argument("--max-steps", type=int, default=SuiteConfig.max_steps)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--backend", default="local", choices=["local", "ray"])
-    ap.add_argument("--address", default=None, help="Ray cluster address (with --backend ray), e.g. auto")
-    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
-    ap.add_argument("--semantics", nargs="+", default=list(SEMANTICS), choices=list(SEMANTICS))
+def parser(prog: str | None = None):
+    """The command line of `distnav eval`: the suite (which episodes), the methods, the
+    navigator's settings, how to run; `--config` reads a YAML of them (navigator/configs/)."""
+    ap = stage_parser(__doc__, prog)
+    ap.add_argument("--export", default=EvalConfig.export, help="the export folder of the Ours-* rows (config.json + model.safetensors)")
+    ap.add_argument("--out", default=EvalConfig.out, help="folder of episodes.json, results.json, report.md, figures/, config.yaml")
+    ap.add_argument("--split", default=SuiteConfig.split, choices=["test", "val"], help="held-out house split")
+    ap.add_argument("--first-house", type=int, default=SuiteConfig.first_house, help="first house index of the split")
+    ap.add_argument("--houses", type=int, default=SuiteConfig.num_houses, help="houses, from --first-house on")
+    ap.add_argument("--episodes-per-house", type=int, default=SuiteConfig.episodes_per_house, help="episodes per house (goal, start pose)")
+    ap.add_argument("--max-steps", type=int, default=SuiteConfig.max_steps, help="the step budget of an episode (actions)")
+    ap.add_argument("--seed", type=int, default=SuiteConfig.seed, help="seed of the episode draw (goals, start poses)")
+    ap.add_argument("--workers", type=int, default=EvalConfig.workers, help="worker processes (one torch thread each); results do not depend on it")
+    ap.add_argument("--backend", default="local", choices=["local", "ray"], help="local processes or a Ray cluster (one task per house)")
+    ap.add_argument("--address", type=str | None, default=None, help="Ray cluster address (with --backend ray), e.g. auto")
+    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS), metavar="METHOD",
+                    help=f"rows of table II, some of {list(METHODS)}")
+    ap.add_argument("--semantics", nargs="+", default=list(SEMANTICS), choices=list(SEMANTICS), metavar="SEMANTICS",
+                    help=f"semantic frames of the mapper: {list(SEMANTICS)} (gt: the -GT rows)")
     ap.add_argument("--ablation", nargs="*", default=[], help="export folders: Ours-CF (detector) with each, table III")
-    ap.add_argument("--bin-value", default="expected", choices=["expected", "midpoint"])
-    ap.add_argument("--value-smoothing-m", type=float, default=NavigatorConfig.value_smoothing_m,
-                    help="Gaussian sigma (m) applied to the predicted distance before the strategies' argmin; 0: none"
-                         f" (default {NavigatorConfig.value_smoothing_m})")
-    ap.add_argument("--predict-every", type=int, default=1)
-    stall = NavigatorConfig().stall
+    nav, stall = NavigatorConfig(), NavigatorConfig().stall
+    ap.add_argument("--bin-value", default=nav.bin_value, choices=["expected", "midpoint"],
+                    help="how a bin prediction becomes metres: its expected value or the bin's midpoint")
+    ap.add_argument("--value-smoothing-m", type=float, default=nav.value_smoothing_m,
+                    help="Gaussian sigma (m) applied to the predicted distance before the strategies' argmin; 0: none")
+    ap.add_argument("--predict-every", type=int, default=nav.predict_every_steps, help="steps between two predictions of the network")
     ap.add_argument("--stall-window-steps", type=int, default=stall.window_steps,
                     help=f"the stall fallback ({stall.fallback}) for --stall-fallback-steps when the explored area grew "
-                         f"< {stall.min_gain_m2:g} m^2 over this many strategy steps (navigator/agent/stall.py); 0: never "
-                         f"(default {stall.window_steps})")
-    ap.add_argument("--stall-fallback-steps", type=int, default=stall.fallback_steps)
-    ap.add_argument("--figures", type=int, default=2, help="episodes (first of the first houses) with an MP4 and a PNG strip")
+                         f"< {stall.min_gain_m2:g} m^2 over this many strategy steps (navigator/agent/stall.py); 0: never")
+    ap.add_argument("--stall-fallback-steps", type=int, default=stall.fallback_steps, help="steps the stall fallback drives")
+    ap.add_argument("--figures", type=int, default=EvalConfig.figures, help="episodes (first of the first houses) with an MP4 and a PNG strip")
     ap.add_argument("--figure-episodes", type=int, nargs="*", default=[], help="these episode ids instead (episodes.json)")
-    ap.add_argument("--figure-methods", nargs="+", default=["Ours-CF"], help="row labels that get figures, e.g. Ours-CF Oracle-GT")
+    ap.add_argument("--figure-methods", nargs="+", default=list(EvalConfig.figure_methods), metavar="ROW",
+                    help="row labels that get figures, e.g. Ours-CF Oracle-GT")
+    return ap
+
+
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
+    ap = parser(prog)
     a = ap.parse_args(argv)
-    suite = SuiteConfig(split=a.split, first_house=a.first_house, num_houses=a.houses, episodes_per_house=a.episodes_per_house,
-                        max_steps=a.max_steps, seed=a.seed)
     try:
+        suite = SuiteConfig(split=a.split, first_house=a.first_house, num_houses=a.houses, episodes_per_house=a.episodes_per_house,
+                            max_steps=a.max_steps, seed=a.seed)
         nav = NavigatorConfig()
         nav = replace(nav, bin_value=a.bin_value, predict_every_steps=a.predict_every, value_smoothing_m=a.value_smoothing_m,
                       stall=replace(nav.stall, window_steps=a.stall_window_steps, fallback_steps=a.stall_fallback_steps))
+        for f in [a.export, *a.ablation]:
+            if not (Path(f) / "config.json").is_file() and (any(m.startswith("Ours") for m in a.methods) or f != a.export):
+                raise ValueError(f"export {f}: no config.json there (train one with `distnav train`, or pass --export)")
+        cfg = EvalConfig(export=a.export, out=a.out, suite=suite, methods=tuple(a.methods), semantics=tuple(a.semantics),
+                         ablation=tuple(a.ablation), workers=a.workers, figures=a.figures, navigator=nav,
+                         figure_episodes=tuple(a.figure_episodes), figure_methods=tuple(a.figure_methods))
     except ValueError as e:
         ap.error(str(e))
-    for f in [a.export, *a.ablation]:
-        if not (Path(f) / "config.json").is_file() and (any(m.startswith("Ours") for m in a.methods) or f != a.export):
-            ap.error(f"export {f}: no config.json there (train one with `make train`, or pass --export)")
-    cfg = EvalConfig(export=a.export, out=a.out, suite=suite, methods=tuple(a.methods), semantics=tuple(a.semantics),
-                     ablation=tuple(a.ablation), workers=a.workers, figures=a.figures, navigator=nav,
-                     figure_episodes=tuple(a.figure_episodes), figure_methods=tuple(a.figure_methods))
     res = evaluate(cfg, backend=a.backend, address=a.address)
+    save_config(ap, a, Path(a.out) / "config.yaml")
     print((Path(a.out) / "report.md").read_text())
     print(f"[eval] {len(res['records'])} runs in {res['wall_s'] / 60:.1f} min -> {a.out}/report.md")
 

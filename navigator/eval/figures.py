@@ -17,6 +17,9 @@ from +col (so 90 deg points up in the picture).
               for ...]
     write_mp4(frames, Path("out/ep_0003.mp4"), fps=8)
     episode_strip(frames, Path("out/ep_0003_strip.png"), count=4)
+
+The evaluator builds its frames from the navigator's step records instead:
+`step_frame(nav.record, obs.rgb, trail)` (navigator/agent/record.py).
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ import cv2
 import numpy as np
 
 from datagen.world.categories import CATEGORY_COLORS_RGB, NUM_MAP_CHANNELS, SEMANTIC_CATEGORIES
+from navigator.agent.record import StepRecord
 
 # Colours (RGB).
 UNEXPLORED_COLOR = (255, 255, 255)
@@ -116,6 +120,21 @@ class StepFrame:
             object.__setattr__(self, "distance_m", dist)
         if self.goal_category not in SEMANTIC_CATEGORIES:
             raise ValueError(f"goal_category {self.goal_category!r} is not one of {list(SEMANTIC_CATEGORIES)}")
+
+
+def step_frame(record: StepRecord, rgb: np.ndarray | None, trail_rc: Sequence[tuple[float, float]], title: str = "") -> StepFrame:
+    """The frame of one navigator step: map, pose, goal and distance map from its record
+    (copied: the record's arrays change with the next step), the RGB frame it saw, and the
+    path so far in global map cells (`trail_rc`, ending at this step's position). Its
+    `step` counts the steps taken, this one included."""
+    r0, c0 = record.local_origin_rc
+    path = np.asarray(trail_rc, np.float32) - np.array([r0, c0], np.float32)
+    dist = record.goal_distance_m
+    return StepFrame(
+        step=record.step + 1, rgb=rgb, local_map=record.local_map.copy(), agent_rc=record.agent_rc,
+        heading_deg=record.pose.heading_deg, path_rc=path, goal_rc=record.goal_local_rc, target_mapped=record.target_mapped,
+        distance_m=None if dist is None else dist.copy(), goal_category=record.goal_category, title=title,
+    )
 
 
 def as_step_frame(frame: StepFrame | Mapping[str, Any]) -> StepFrame:

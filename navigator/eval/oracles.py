@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 
 from datagen.dataset.store import crop_gt
+from datagen.spec import SPEC
 from datagen.world.bins import DEFAULT_PARTITION_M
 from datagen.world.camera import CameraConfig, Pose, depth_to_points
 from datagen.world.categories import TARGET_CATEGORIES
@@ -26,7 +27,7 @@ class OracleDistance:
     """The ground-truth distance maps of the house, cropped under the agent's local window
     (the Oracle: CF on the true distance, an upper bound of what a perfect model gives)."""
 
-    def __init__(self, gt_m: np.ndarray, house_grid: GridSpec, local_size_cells: int = 240):
+    def __init__(self, gt_m: np.ndarray, house_grid: GridSpec, local_size_cells: int = SPEC.map.local_size_cells):
         if gt_m.ndim != 3 or gt_m.shape[0] != len(TARGET_CATEGORIES):
             raise ValueError(f"oracle GT must be (6, H, W), got {gt_m.shape}")
         self.gt_m, self.grid, self.local_size_cells = gt_m, house_grid, local_size_cells

@@ -36,6 +36,7 @@ import numpy as np
 
 from datagen.world.bins import validate_partition
 from datagen.world.categories import TARGET_CATEGORIES
+from navigator.agent.record import TIMING_STAGES
 
 AVERAGE = "average"
 CATEGORIES: tuple[str, ...] = (*TARGET_CATEGORIES, AVERAGE)
@@ -43,7 +44,7 @@ CATEGORIES: tuple[str, ...] = (*TARGET_CATEGORIES, AVERAGE)
 PAPER_TIMING_MS: dict[str, float] = {
     "semantic mapping": 31.9, "distance prediction": 2.7, "goal selection": 54.6, "total": 89.2,
 }
-TIMING_MODULES: tuple[str, ...] = ("semantic mapping", "distance prediction", "goal selection", "planning")
+TIMING_MODULES: tuple[str, ...] = TIMING_STAGES  # the navigator's stages (StepRecord.timing_ms)
 DASH = "—"
 _MAX_DRAWS_PER_CHUNK = 4_000_000  # bounds the resample index matrix (n_boot x n) in memory
 

@@ -8,7 +8,8 @@ distance to the findable instances, what the model is trained to predict). Each 
 semantics. Every method goes for the goal once it is on its map and calls STOP itself; an
 episode ends at STOP or after max_steps (500). Success: STOP with the ground-truth geodesic
 distance to the nearest goal object <= 1 m; SPL: success x l / max(l, p), l from
-navigator/eval/episodes.py, p the length the agent walked. Every (method, episode) is seeded by
+navigator/eval/episodes.py, p the length the agent walked (both, and tables I and IV, are
+measures in navigator/eval/metrics.py fed from the navigator's step records). Every (method, episode) is seeded by
 the episode and the method, so results do not depend on how houses are spread over workers.
 """
 
@@ -23,16 +24,15 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.explore.actions import STOP
-from datagen.explore.frontier import near_frontier_mask
 from datagen.explore.mapper import MapperConfig
-from datagen.world.bins import distance_to_bins
+from datagen.spec import STOP
 from datagen.world.camera import Pose
-from datagen.world.categories import target_index
 from datagen.world.simulator import SimConfig, Simulator
 from navigator.agent.distance import ModelDistance
 from navigator.agent.navigator import Navigator, NavigatorConfig
 from navigator.eval.episodes import EpisodeSpec, SuiteConfig, findable_distance_maps, load_house
+from navigator.eval.figures import step_frame
+from navigator.eval.metrics import SPL, DistanceConfusion, Episode, StepTiming, Success
 from navigator.eval.oracles import OracleDistance, OracleDoorClassifier
 
 # row label -> navigator strategy; "Ours-*" use the export, "Oracle" the ground truth
@@ -48,7 +48,7 @@ def row_label(method: str, semantics: str) -> str:
 
 @dataclass(frozen=True)
 class EvalConfig:
-    export: str = "data/exports/default"
+    export: str = "data/exports/shipped"  # the tracked export (data/exports/shipped/TRAINING.md)
     out: str = "data/eval/default"
     suite: SuiteConfig = field(default_factory=SuiteConfig)
     methods: tuple[str, ...] = tuple(METHODS)
@@ -85,89 +85,59 @@ def episode_seed(spec: EpisodeSpec, label: str) -> int:
 
 @dataclass
 class Runs:
-    """One house's results: records, the navigation confusion per export, timing sums."""
+    """One house's results: records, the navigation confusion per export (table I), and
+    table IV's sums: "<row>:<stage>" milliseconds (metrics.StepTiming), "<row>:steps" and
+    "<row>:wall" (the episodes' wall-clock milliseconds)."""
 
     records: list[dict] = field(default_factory=list)
     confusion: dict[str, np.ndarray] = field(default_factory=dict)
-    timing_s: dict[str, float] = field(default_factory=lambda: defaultdict(float))
+    timing_ms: dict[str, float] = field(default_factory=lambda: defaultdict(float))
 
 
-def run_episode(nav: Navigator, sim: Simulator, spec: EpisodeSpec, gt: np.ndarray, suite: SuiteConfig,
-                confusion: np.ndarray | None = None, confusion_every: int = 10, frames: list | None = None,
-                target_gt: np.ndarray | None = None) -> dict:
-    """One episode; returns its record (success, SPL, steps, path length, time). Success is
-    judged on `gt` (every instance counts); table I's confusion compares the prediction
-    with `target_gt` (default `gt`), the distance the model is trained to predict (to the
-    findable instances)."""
+def run_episode(nav: Navigator, sim: Simulator, spec: EpisodeSpec, gt: np.ndarray, suite: SuiteConfig, *,
+                confusion: DistanceConfusion | None = None, frames: list | None = None,
+                target_gt: np.ndarray | None = None, timing: StepTiming | None = None) -> dict:
+    """One episode; returns its record (success, SPL, steps, path length, time). The loop
+    drives `nav` through reset(goal) / act(obs) and reads nothing of it but `nav.record`
+    (navigator/agent/record.py), which feeds the measures (navigator/eval/metrics.py):
+    Success and SPL judged on `gt` (every instance counts), and, where given, table I's
+    `confusion` against `target_gt` (default `gt`; the distance the model is trained to
+    predict, to the findable instances) and table IV's `timing`. `frames` collects a
+    figures.StepFrame per step."""
     t0 = time.perf_counter()
     nav.reset(spec.goal)
     obs = sim.reset(Pose(*spec.start))
-    td = sim.topdown
-    path_m, steps, stopped = 0.0, 0, False
-    prev = obs.pose
-    oracle = OracleDistance(gt if target_gt is None else target_gt, td.grid) if confusion is not None else None
-    trail: list[tuple[float, float]] = []
+    success = Success(suite.success_distance_m)
+    spl = SPL(success)
+    measures = [m for m in (success, spl, confusion, timing) if m is not None]
+    episode = Episode(spec, obs.pose, gt, sim.topdown.grid, target_gt)
+    for m in measures:
+        m.reset(episode)
+    steps, collisions = 0, 0
+    trail: list[tuple[float, float]] = []  # global map cells: the window may move
     while steps < suite.max_steps:
         action = nav.act(obs)
-        steps += 1
-        # table I: every confusion_every steps, on a prediction made in this step (the
-        # network runs only on steps that choose a goal, not once the target is mapped)
-        if confusion is not None and nav.prediction_step == steps - 1 and (steps - 1) % confusion_every == 0:
-            _accumulate(confusion, nav, oracle)
+        rec = nav.record
+        if rec is None or rec.action != action:
+            raise RuntimeError(f"the navigator's record does not describe the action {action} it returned: {rec!r:.80}")
+        steps, collisions = steps + 1, rec.collisions
         if frames is not None:
-            frames.append(_frame(nav, obs, spec, trail))
+            trail.append(rec.agent_global_rc)
+            title = f"house {spec.house_seed}  {spec.goal}  step {rec.step + 1}  {rec.mode}"
+            frames.append(step_frame(rec, obs.rgb, trail, title))
+        if action != STOP:
+            obs = sim.step(action)
+        for m in measures:
+            m.update(rec, obs.pose)
         if action == STOP:
-            stopped = True
             break
-        obs = sim.step(action)
-        path_m += math.hypot(obs.pose.x_m - prev.x_m, obs.pose.y_m - prev.y_m)
-        prev = obs.pose
-    r, c = td.grid.cell_index(np.array([obs.pose.x_m, obs.pose.y_m]))
-    d_end = float(gt[target_index(spec.goal), r, c])
-    success = bool(stopped and d_end <= suite.success_distance_m)
-    shortest_m = spec.geodesic_m
-    spl = success * shortest_m / max(shortest_m, path_m) if shortest_m > 0 else float(success)
+    d_end = success.final_distance_m
     return {
-        "episode_id": spec.episode_id, "house_seed": spec.house_seed, "goal": spec.goal, "success": success,
-        "spl": float(spl), "steps": steps, "path_m": round(path_m, 3), "geodesic_m": shortest_m, "stopped": stopped,
-        "final_distance_m": d_end if math.isfinite(d_end) else None, "collisions": nav.collisions,
+        "episode_id": spec.episode_id, "house_seed": spec.house_seed, "goal": spec.goal, "success": success.compute(),
+        "spl": spl.compute(), "steps": steps, "path_m": round(spl.path_m, 3), "geodesic_m": spec.geodesic_m,
+        "stopped": success.stopped, "final_distance_m": d_end if math.isfinite(d_end) else None, "collisions": collisions,
         "seconds": round(time.perf_counter() - t0, 3),
     }
-
-
-def _accumulate(confusion: np.ndarray, nav: Navigator, oracle: OracleDistance) -> None:
-    """Add the prediction's bins on B_exp of the local map (all six targets) against the GT."""
-    lm = nav.mapper.local_map
-    mask = near_frontier_mask(lm[1], lm[0], nav.config.frontier_radius_m, nav.config.planner.cell_size_m)
-    if not mask.any() or nav.mapper.local_origin_rc != nav.prediction_origin_rc:
-        return
-    true = distance_to_bins(oracle.crop(nav.mapper.local_grid), nav.prediction.partition_m)[:, mask]
-    pred = nav.prediction.bins[:, mask]
-    nb = confusion.shape[0]
-    confusion += np.bincount(true.ravel().astype(np.int64) * nb + pred.ravel(), minlength=nb * nb).reshape(nb, nb)
-
-
-def _frame(nav: Navigator, obs, spec: EpisodeSpec, trail: list):
-    from navigator.eval.figures import StepFrame
-
-    r0, c0 = nav.mapper.local_origin_rc
-    rc = nav.mapper.agent_local_rc(obs.pose)
-    trail.append((rc[0] + r0, rc[1] + c0))  # global map cells: the window may move
-    path = np.asarray(trail, np.float32) - np.array([r0, c0], np.float32)
-    if nav.mode in ("target", "stop"):
-        tgt = np.argwhere(nav.target_mask())
-        goal = tuple(int(v) for v in tgt[np.argmin(((tgt - np.array([rc[0] + r0, rc[1] + c0])) ** 2).sum(1))] - (r0, c0)) if len(tgt) else None
-    else:
-        goal = None if nav.goal_rc is None else (nav.goal_rc[0] - r0, nav.goal_rc[1] - c0)
-    n = nav.mapper.config.local_size_cells
-    if goal is not None and not (0 <= goal[0] < n and 0 <= goal[1] < n):
-        goal = None
-    dist = nav.goal_distance_local()
-    return StepFrame(
-        step=nav.step, rgb=obs.rgb, local_map=nav.mapper.local_map.copy(), agent_rc=(float(rc[0]), float(rc[1])),
-        heading_deg=obs.pose.heading_deg, path_rc=path, goal_rc=goal, target_mapped=nav.mode in ("target", "stop"),
-        distance_m=dist, goal_category=spec.goal, title=f"house {spec.house_seed}  {spec.goal}  step {nav.step}  {nav.mode}",
-    )
 
 
 # -- one house: every method on its episodes (runs in a worker process) ----------------------
@@ -215,33 +185,28 @@ def run_house(cfg: EvalConfig, house_seed: int, episodes: list[EpisodeSpec], fig
     doors = OracleDoorClassifier(td)
     for label, strategy, sem, export in jobs(cfg):
         ncfg = replace(cfg.navigator, strategy=strategy)
-        if strategy == "oracle":
-            nav = Navigator(ncfg, OracleDistance(target_gt, td.grid))
-        elif export is not None:
-            nav = Navigator(ncfg, _model(export, ncfg.bin_value), doors if strategy == "def" else None)
-        else:
-            nav = Navigator(ncfg)
+        source = OracleDistance(target_gt, td.grid) if strategy == "oracle" else _model(export, ncfg.bin_value) if export is not None else None
+        nav = Navigator(ncfg, source, doors if strategy == "def" else None)
         conf_key = export if export is not None and sem == "detector" else None
         for spec in episodes:
             figure = label in cfg.figure_methods and spec.episode_id in figure_ids
             rng = np.random.default_rng(episode_seed(spec, label))
             sim = Simulator(scene, td, SimConfig(semantic_mode=sem, render_rgb=figure), rng=rng)
-            conf = None
-            if conf_key is not None:
-                nb = len(nav.distance.partition_m)
-                conf = runs.confusion.setdefault(conf_key, np.zeros((nb, nb), np.int64))
+            conf = None if conf_key is None else DistanceConfusion(len(source.partition_m), cfg.confusion_every_steps, ncfg.frontier_radius_m)
+            timing = StepTiming() if label == "Ours-CF" else None  # table IV
             frames = [] if figure else None
-            rec = run_episode(nav, sim, spec, gt, cfg.suite, conf, cfg.confusion_every_steps, frames, target_gt)
+            rec = run_episode(nav, sim, spec, gt, cfg.suite, confusion=conf, frames=frames, target_gt=target_gt, timing=timing)
             rec.update(method=label, semantics=sem, strategy=strategy)
             runs.records.append(rec)
-            if label == "Ours-CF":  # table IV
-                for k, v in nav.timing_s.items():
-                    runs.timing_s[f"{label}:{k}"] += v
-                runs.timing_s[f"{label}:steps"] += rec["steps"]
-                runs.timing_s[f"{label}:wall"] += rec["seconds"]
+            if conf is not None:
+                runs.confusion[conf_key] = runs.confusion.get(conf_key, 0) + conf.compute()
+            if timing is not None:
+                for k, v in timing.compute().items():
+                    runs.timing_ms[f"{label}:{k}"] += v
+                runs.timing_ms[f"{label}:wall"] += 1000.0 * rec["seconds"]
             if frames:
                 _write_figures(Path(cfg.out) / "figures", figure_name(label, spec), frames)
-    runs.timing_s = dict(runs.timing_s)
+    runs.timing_ms = dict(runs.timing_ms)
     return runs
 
 

@@ -1,0 +1,14 @@
+# The paper-scale dataset: 6,000 train houses x 8 episodes x 25 samples = 1.2 M samples
+# (Zhu, Zhao, Kong 2022), for model/configs/paper.yaml. Weeks of one CPU core: run it on a
+# cluster, e.g.
+#   make data DATA=paper WORKERS=64
+#   distnav data --config datagen/configs/paper.yaml --backend ray --address auto
+out: data/datasets/paper
+split: train
+num_shards: 6000
+episodes_per_shard: 8
+steps_per_episode: 200
+sample_every_steps: 8
+frontier_fraction: 0.3
+semantic_mode: gt
+seed: 0
