@@ -185,7 +185,7 @@ def test_a_navigator_band_other_than_the_suites_is_refused():
     1.2 m would be scored on episodes picked for another map."""
     from datagen.explore.mapper import MapperConfig
     from datagen.world.camera import CameraConfig
-    from navigator.agent.navigator import NavigatorConfig
+    from navigator.agent.config import NavigatorConfig
 
     nav = NavigatorConfig(mapper=MapperConfig(camera=CameraConfig(height_m=1.2)))
     with pytest.raises(ValueError, match=r"0\.25\.\.1\.21 m.*0\.25\.\.0\.89 m"):
@@ -327,7 +327,8 @@ def test_the_oracle_is_not_lured_to_a_goal_no_map_can_show(scene_kit):
     stops there; on the distance to every plant it first walks to the counter, where the
     plant never appears on its map, and its path is longer."""
     from datagen.world.simulator import SimConfig, Simulator
-    from navigator.agent.navigator import Navigator, NavigatorConfig
+    from navigator.agent.config import NavigatorConfig
+    from navigator.agent.navigator import Navigator
     from navigator.eval.oracles import OracleDistance
     from navigator.eval.runner import run_episode
 

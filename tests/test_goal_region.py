@@ -16,7 +16,8 @@ from datagen.world.categories import semantic_index, target_index
 from datagen.world.geodesic import target_distance_maps
 from datagen.world.simulator import SimConfig, Simulator
 from datagen.world.topdown import compute_topdown
-from navigator.agent.navigator import Navigator, NavigatorConfig
+from navigator.agent.config import NavigatorConfig
+from navigator.agent.navigator import Navigator
 from navigator.agent.targets import nearest_cell_m
 from navigator.eval.oracles import OracleDistance
 

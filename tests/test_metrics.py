@@ -18,8 +18,9 @@ from datagen.world.categories import NUM_MAP_CHANNELS, TARGET_CATEGORIES
 from datagen.world.houses import house_seed
 from datagen.world.simulator import SimConfig, Simulator
 from datagen.world.topdown import GridSpec
+from navigator.agent.config import NavigatorConfig
 from navigator.agent.distance import Prediction
-from navigator.agent.navigator import Navigator, NavigatorConfig
+from navigator.agent.navigator import Navigator
 from navigator.agent.record import MODES, TIMING_STAGES, StepRecord
 from navigator.eval.episodes import EpisodeSpec, SuiteConfig, load_house, make_episodes
 from navigator.eval.figures import StepFrame

@@ -36,8 +36,9 @@ from datagen.world.simulator import (
     Simulator,
 )
 from datagen.world.topdown import GridSpec
+from navigator.agent.config import NavigatorConfig
 from navigator.agent.distance import ModelDistance, Prediction
-from navigator.agent.navigator import Navigator, NavigatorConfig
+from navigator.agent.navigator import Navigator
 from navigator.agent.observation import parse_observation
 from navigator.agent.record import StepRecord
 from navigator.agent.strategies import TIE_M, sector_mask, select_goal

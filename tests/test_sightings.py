@@ -13,7 +13,8 @@ from test_goal_region import START, tv_room  # tests/ is on sys.path under pytes
 
 from datagen.spec import STOP
 from datagen.world.simulator import SimConfig, Simulator
-from navigator.agent.navigator import Navigator, NavigatorConfig
+from navigator.agent.config import NavigatorConfig
+from navigator.agent.navigator import Navigator
 
 
 def unlabelled(obs):

@@ -241,7 +241,7 @@ def test_every_config_default_is_the_spec_value():
     from datagen.world.topdown import TopDownConfig
     from model.export import ExportConfig
     from model.network import UNetConfig
-    from navigator.agent.navigator import NavigatorConfig
+    from navigator.agent.config import NavigatorConfig
     from navigator.eval.episodes import SuiteConfig
     from navigator.eval.oracles import OracleDistance
 

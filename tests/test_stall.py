@@ -12,7 +12,8 @@ from datagen.explore.exploration import CLOCKWISE_CORNERS, ExplorationObs, Rando
 from datagen.world.camera import Pose
 from datagen.world.houses import house_seed
 from datagen.world.simulator import SimConfig, Simulator
-from navigator.agent.navigator import Navigator, NavigatorConfig
+from navigator.agent.config import NavigatorConfig
+from navigator.agent.navigator import Navigator
 from navigator.agent.stall import StallConfig, StallMonitor
 from navigator.eval.episodes import SuiteConfig, load_house, make_episodes
 from navigator.eval.oracles import OracleDistance

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from navigator.agent.config import NavigatorConfig
 from navigator.agent.distance import smooth_value
-from navigator.agent.navigator import NavigatorConfig
 from navigator.agent.strategies import select_goal
 
 

@@ -49,6 +49,7 @@ from datagen.dataset.store import (
     write_house_gt,
     write_shard,
 )
+from datagen.dataset.summary import summarize
 from datagen.explore.exploration import ExplorationObs, FrontierExp, FrontierExpConfig, RandomExp, RandomExpConfig
 from datagen.explore.mapper import MapperConfig, SemanticMapper
 from datagen.explore.planner import PlannerConfig
@@ -321,31 +322,6 @@ def run(out: Path, cfg: DataGenConfig, workers: int = 1, backend: str = "local",
         raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
     bar.close()
     return summarize(out, time.perf_counter() - t0, len(todo), steps)
-
-
-def store_bytes(path: Path) -> int:
-    return sum(f.stat().st_size for f in Path(path).rglob("*") if f.is_file())
-
-
-def summarize(out: Path, seconds: float, shards_done: int, steps: int) -> dict:
-    root = open_store(out)
-    done = complete_shards(root)
-    s = int(root.attrs["samples_per_shard"])
-    n = len(done) * s
-    size = store_bytes(out)
-    return {
-        "store": str(out),
-        "complete_shards": int(len(done)),
-        "num_shards": int(root.attrs["num_shards"]),
-        "samples": int(n),
-        "houses": int(len(root["gt"])),
-        "bytes": int(size),
-        "bytes_per_sample": float(size / max(n, 1)),
-        "seconds": float(seconds),
-        "shards_this_run": int(shards_done),
-        "samples_per_s": float(shards_done * s / seconds) if seconds > 0 else 0.0,
-        "steps_per_s": float(steps / seconds) if seconds > 0 else 0.0,
-    }
 
 
 # the help of each DataGenConfig field on the command line, with its unit

@@ -1,6 +1,7 @@
 # The recipe of the shipped export (data/exports/shipped, its TRAINING.md), one config
 # chain: each training stage's YAMLs are the stage before's plus its own, and `make
-# reproduce` runs it (about 5 hours on 2 cores; it never writes data/exports/shipped):
+# reproduce` runs it (4.9 h on 2 cores, reports/2026-12-13-benchmarks.md; it never writes
+# data/exports/shipped):
 #   1. distnav data --config datagen/configs/default.yaml       -> data/datasets/default (30,000 samples)
 #   2. distnav train --config model/configs/default.yaml        -> data/runs/default  (steps 0 -> 4,000)
 #   3. ... default.yaml continue.yaml --ckpt_path <2's last.ckpt>

@@ -1,4 +1,5 @@
-# The default training: this machine's CPU, the default dataset (`make data`), about an hour.
+# The default training: this machine's CPU, the default dataset (`make data`); 56.8 min on
+# 2 cores (reports/2026-12-13-benchmarks.md).
 # Stage 2 of `make reproduce` (the shipped export's chain: see model/configs/context.yaml).
 #   make train     # = distnav train --config model/configs/default.yaml
 # Writes data/runs/default/ and data/exports/default/ (never the tracked data/exports/shipped).
@@ -9,7 +10,7 @@ trainer:
   devices: 1
   precision: bf16-mixed     # measured faster than fp32 on this CPU (make bench BENCH=train)
   max_epochs: 2
-  max_steps: 4000           # 32,000 samples, 1.2 epochs of the 27,000 training samples: ~1 h on 2 cores
+  max_steps: 4000           # 32,000 samples, 1.2 epochs of the 27,000 training samples
   max_time: "00:01:10:00"   # a guard; the cosine schedule ends at max_steps
   log_every_n_steps: 20
   val_check_interval: 500   # train batches between validations

@@ -9,7 +9,8 @@
 # samples are theirs, so val_loss compares with the runs before; 120 houses of the extra
 # store are held out as well.
 # The resumed cosine is the one of a 12,000-step run: about 2.9e-4 after step 8,000 (3.2e-4
-# after 7,750), down to 5e-5 at step 12,000 (about an hour more on 2 cores).
+# after 7,750), down to 5e-5 at step 12,000 (70.5 min in the shipped chain:
+# reports/2026-12-13-shipped-export.md).
 # Writes data/runs/extra/ and data/exports/extra/.
 #   distnav train --config model/configs/default.yaml --config model/configs/continue.yaml \
 #       --config model/configs/extra.yaml --ckpt_path data/runs/continue/tb/version_<newest>/checkpoints/last.ckpt

@@ -1,6 +1,6 @@
-# `make smoke`: the pipeline end to end in seconds, not a model: two training steps on the
-# tiny store of datagen/configs/smoke.yaml, then (the Makefile) a resume from the last
-# checkpoint for one more step, an export of that checkpoint and two episodes
+# `make smoke`: the pipeline end to end in under 2 minutes, not a model: two training
+# steps on the tiny store of datagen/configs/smoke.yaml, then (the Makefile) a resume from
+# the last checkpoint for one more step, an export of that checkpoint and two episodes
 # (navigator/configs/smoke.yaml). Writes data/smoke/runs/ and data/smoke/export/.
 #   distnav train --config model/configs/smoke.yaml
 #   distnav train --config model/configs/smoke.yaml --trainer.max_steps=3 --ckpt_path data/smoke/runs/checkpoints/last.ckpt

@@ -1,9 +1,8 @@
 # The loss on what the navigator asks. The navigator queries the model for a target only
 # while none of it is on the map (once one is, it drives to it); about half of the training
 # pairs (sample, target) have their target on the map already, and for them the distance is
-# a distance transform of the input: easy, and most of the loss's near-bin weight. Measured
-# on the validation houses with the context run's export: near-bin precision / recall
-# 0.80 / 0.91 where the target is on the map, 0.38 / 0.21 where it is not.
+# a distance transform of the input: easy, and most of the loss's near-bin weight (the
+# figures, seen against unseen pairs: reports/2026-12-13-unseen-pair-loss.md).
 # This run fine-tunes the context run's model (stage 6 of make reproduce, model/configs/context.yaml)
 # with the loss on the unseen pairs only (seen_target_weight 0; val_loss_unseen and the
 # val_unseen_* metrics are logged by every run, so runs compare on it): 2,400 steps, warm-up

@@ -3,8 +3,9 @@
 Observation parsing (`observation`), where the distance map comes from (`distance`: an
 export), the door classifier protocol (`doors`), PP / CF / DEF goal selection
 (`strategies`), the goal object's votes and trust (`targets`), the stall fallback
-(`stall`), the Navigator (`navigator`: reset(goal) / act(observation)) and its per-step
-record, what an evaluator reads of it (`record`).
+(`stall`), the Navigator's validated configuration (`config`), the Navigator (`navigator`:
+reset(goal) / act(observation)) and its per-step record, what an evaluator reads of it
+(`record`).
 
 May import: `datagen.spec`, `datagen.world` (camera, categories, bins, grids),
 `datagen.explore` (mapper, frontier, planner, exploration), `model.export`. Never

@@ -41,119 +41,28 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from datagen.explore.exploration import ExplorationObs, FrontierExp, FrontierExpConfig, RandomExp, RandomExpConfig, stamp_disk
+from datagen.explore.exploration import ExplorationObs, FrontierExp, RandomExp, stamp_disk
 from datagen.explore.frontier import near_frontier_mask
-from datagen.explore.mapper import EXPLORED, OBSTACLE, MapperConfig, SemanticMapper
-from datagen.explore.planner import FMMPlanner, PlannerConfig
-from datagen.spec import MOVE_FORWARD, SPEC, STOP, TURN_LEFT
+from datagen.explore.mapper import EXPLORED, OBSTACLE, SemanticMapper
+from datagen.explore.planner import FMMPlanner
+from datagen.spec import MOVE_FORWARD, STOP, TURN_LEFT
 from datagen.world.camera import Pose
 from datagen.world.categories import NUM_SEMANTIC, TARGET_CATEGORIES, target_index
-from navigator.agent.distance import BIN_VALUES, DistanceSource, ModelDistance, Prediction, smooth_value
+from navigator.agent.config import NavigatorConfig
+from navigator.agent.distance import DistanceSource, ModelDistance, Prediction, smooth_value
 from navigator.agent.doors import DoorClassifier
 from navigator.agent.observation import parse_observation
 from navigator.agent.record import StageClock, StepRecord, nearest_cell, read_only
-from navigator.agent.stall import StallConfig, StallMonitor
+from navigator.agent.stall import StallMonitor
 from navigator.agent.strategies import select_goal
 from navigator.agent.targets import add_votes, big_pieces, nearest_cell_m, plurality, support_region, trusted_cells
 
-NAV_STRATEGIES = ("pp", "cf", "def", "oracle", "random", "frontier")
 _MODEL_STRATEGIES = ("pp", "cf", "def", "oracle")
-
-
-@dataclass(frozen=True)
-class NavigatorConfig:
-    strategy: str = "cf"
-    predict_every_steps: int = 1
-    bin_value: str = "expected"  # "expected" or "midpoint" (see navigator/agent/distance.py)
-    # The goal's predicted distance smoothed with a Gaussian of this sigma before the
-    # argmin (navigator.agent.distance.smooth_value), so that a region of low values wins over
-    # one cell's; 0: none (the strategies of DESIGN.md read literally). 0.5 m was chosen
-    # on validation episodes before any test run (reports/2026-12-13-value-smoothing.md).
-    # Not for the Oracle, whose distance is the ground truth.
-    value_smoothing_m: float = 0.5
-    frontier_radius_m: float = SPEC.map.frontier_radius_m  # B_exp
-    door_sector_deg: float = 120.0
-    door_threshold: float = 0.5
-    goal_keep_margin_m: float = 1.0  # hysteresis of the mid-term goal: each switch costs a new field and a turn
-    # CF / DEF: predicted distances within this of the best are a tie, broken by planner
-    # distance: with a flat prediction (a target far away) a hair's difference would send the
-    # agent across the map and back. Chosen on validation episodes
-    # (reports/2026-12-12-navigator-first-choices.md).
-    goal_tie_m: float = 0.5
-    goal_done_radius_m: float = 0.75  # a reached or failed mid-term goal rules out this disk
-    # Goal cells are trusted when seen as the goal category in >= target_min_votes frames
-    # and in >= target_min_vote_fraction of the frames whose band points fell on them (a
-    # detector confuses a bed with a couch in a few frames, not in most), and when they
-    # form a piece of >= min_target_cells cells.
-    # Votes count a pixel's label only where its 3 x 3 neighbourhood has the same label: a
-    # detector's mask bleeds over an object's silhouette onto the wall behind it, which
-    # the depth puts up to a metre away (a couch "seen" on the wall behind it).
-    target_min_votes: int = 2
-    target_min_vote_fraction: float = 0.25
-    # And, with target_plurality, only where no other category was labelled in more frames
-    # (a bed that the detector called "couch" in 2 of 8 frames and "bed" in 6 is a bed):
-    # unlike a higher share of all frames, misses do not count against a goal. Every method
-    # alike; chosen on validation episodes (reports/2026-12-13-plurality.md). False: the
-    # votes and the share alone.
-    target_plurality: bool = True
-    min_target_cells: int = 4
-    # A sighting to verify: goal-category cells that one frame labelled (a piece of >=
-    # min_target_cells) but that are not trusted yet. Every method alike drives towards it
-    # until it is trusted (then it is the goal), reached, unreachable, or seen in more than
-    # verify_max_misses frames without the label: a goal seen in a single frame while the
-    # agent turned by would otherwise be left behind. Chosen on validation episodes
-    # (reports/2026-12-13-verified-sightings.md). False: single sightings are ignored.
-    verify_sightings: bool = True
-    verify_max_misses: int = 2
-    # The goal region adds to the goal cells the low (not tall, see datagen/explore/mapper.py)
-    # obstacle cells joined to them within this reach: the stand under a tv, the table
-    # under a plant, which the ground truth counts as the object (DESIGN.md section 3). A tv
-    # stands up to 0.43 m behind its stand's front edge; without this its cells are cut off
-    # from the floor and no method can stop at it.
-    support_reach_m: float = 0.45
-    # STOP also when a forward step towards the mapped goal was blocked (a collision)
-    # within this distance of it, both by the planner (to the goal region) and in a
-    # straight line (to the goal category's cells): the last stretch of the approach is
-    # closed (a stand against a wall, a chair among others), and the goal is inside the 1 m
-    # success distance with 0.2 m to spare for map error. 0: only at the stop radius.
-    blocked_stop_radius_m: float = 0.8
-    collision_min_move_m: float = 0.05
-    # Turns in place (TURN_LEFT, 30 deg each) at the start of an episode before any
-    # strategy acts, for every method alike: 11 turns show the whole circle around the start
-    # (79 deg of view per frame), so the first mid-term goal is chosen on a map of all
-    # directions rather than a 79 deg cone. A goal seen meanwhile ends the turning. 0: none.
-    look_around_turns: int = 11
-    seed: int = 0  # RandomExp's fallback draws its first corner from this
-    mapper: MapperConfig = field(default_factory=MapperConfig)
-    planner: PlannerConfig = field(default_factory=PlannerConfig)
-    random: RandomExpConfig = field(default_factory=RandomExpConfig)
-    frontier: FrontierExpConfig = field(default_factory=FrontierExpConfig)
-    stall: StallConfig = field(default_factory=StallConfig)  # a baseline when exploring stalls (navigator/agent/stall.py)
-
-    def __post_init__(self) -> None:
-        if self.strategy not in NAV_STRATEGIES:
-            raise ValueError(f"unknown strategy {self.strategy!r}; expected one of {NAV_STRATEGIES}")
-        if self.bin_value not in BIN_VALUES:
-            raise ValueError(f"bin_value must be one of {BIN_VALUES}, got {self.bin_value!r}")
-        if self.verify_max_misses < 0:
-            raise ValueError(f"verify_max_misses must be >= 0, got {self.verify_max_misses}")
-        if self.predict_every_steps < 1 or self.min_target_cells < 1 or self.target_min_votes < 1:
-            raise ValueError("predict_every_steps, min_target_cells and target_min_votes must be >= 1")
-        if not 0 <= self.value_smoothing_m < math.inf:
-            raise ValueError(f"value_smoothing_m must be >= 0 and finite, got {self.value_smoothing_m}")
-        if self.look_around_turns < 0:
-            raise ValueError(f"look_around_turns must be >= 0, got {self.look_around_turns}")
-        if not 0 <= self.target_min_vote_fraction <= 1:
-            raise ValueError(f"target_min_vote_fraction must be in [0, 1], got {self.target_min_vote_fraction}")
-        if not 0 < self.door_sector_deg <= 360 or not 0 <= self.door_threshold <= 1:
-            raise ValueError("door_sector_deg must be in (0, 360] and door_threshold in [0, 1]")
-        if min(self.frontier_radius_m, self.goal_keep_margin_m, self.goal_done_radius_m, self.collision_min_move_m, self.support_reach_m, self.goal_tie_m, self.blocked_stop_radius_m) < 0:
-            raise ValueError("radii, margins and collision_min_move_m must be >= 0")
 
 
 class Navigator:

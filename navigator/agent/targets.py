@@ -1,7 +1,7 @@
 """Which map cells the navigator takes for its goal object, as pure functions on arrays:
 per-frame votes of the goal category, the pieces big enough to trust, and the goal region
 (the object with the low furniture it stands on). The rules and their reasons are in
-navigator.agent.navigator.NavigatorConfig (target_min_votes, target_min_vote_fraction,
+navigator.agent.config.NavigatorConfig (target_min_votes, target_min_vote_fraction,
 min_target_cells, support_reach_m).
 """
 

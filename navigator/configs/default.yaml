@@ -1,6 +1,7 @@
 # The default suite (`make eval`): 20 test houses x 3 episodes, every method with both
-# semantics (12 rows of table II), the shipped export; about 20 min on 2 cores. Every
-# setting not named here is the evaluator's default (`distnav eval --help`).
+# semantics (12 rows of table II), the shipped export; 13.8 min on 2 cores
+# (reports/2026-12-13-benchmarks.md). Every setting not named here is the evaluator's
+# default (`distnav eval --help`).
 #   distnav eval --config navigator/configs/default.yaml [--export data/exports/default]
 out: data/eval/default
 split: test

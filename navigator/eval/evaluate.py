@@ -31,7 +31,7 @@ from tqdm import tqdm
 
 from datagen.spec import SPEC
 from datagen.stage_cli import invocation, save_config, stage_parser
-from navigator.agent.navigator import NavigatorConfig
+from navigator.agent.config import NavigatorConfig
 from navigator.agent.record import TIMING_STAGES
 from navigator.eval.episodes import EpisodeSpec, SuiteConfig, make_episodes, save_episodes
 from navigator.eval.report import (

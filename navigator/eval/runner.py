@@ -28,8 +28,9 @@ from datagen.explore.mapper import MapperConfig
 from datagen.spec import STOP
 from datagen.world.camera import Pose
 from datagen.world.simulator import SimConfig, Simulator
+from navigator.agent.config import NavigatorConfig
 from navigator.agent.distance import ModelDistance
-from navigator.agent.navigator import Navigator, NavigatorConfig
+from navigator.agent.navigator import Navigator
 from navigator.eval.episodes import EpisodeSpec, SuiteConfig, findable_distance_maps, load_house
 from navigator.eval.figures import step_frame
 from navigator.eval.metrics import SPL, DistanceConfusion, Episode, StepTiming, Success
