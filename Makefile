@@ -71,7 +71,7 @@ lint: $(STAMP)
 test: lint
 	$(PY) -m pytest -q -n 2 $(PYTEST_ARGS)
 
-# Every stage once, in seconds (rebuilds data/smoke/): a store of 2 houses, 2 training steps,
+# Every stage once, in under 2 minutes (rebuilds data/smoke/): a store of 2 houses, 2 training steps,
 # a resume from the last checkpoint to step 3, an export of that checkpoint, 2 episodes.
 SMOKE_CKPT := data/smoke/runs/checkpoints/last.ckpt
 smoke: $(STAMP)
