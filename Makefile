@@ -42,7 +42,7 @@ help:
 	@echo "make lint        ruff and the import layers (lint-imports)"
 	@echo "make test        lint, then the test suite (what CI runs; creates the environment if needed)"
 	@echo "make smoke       the pipeline in under 2 minutes: tiny data, 2 training steps, resume, export, 2 episodes -> data/smoke/"
-	@echo "make demo        the whole pipeline, small (5 min 31 s on 2 cores once installed): houses drawn, data, training, evaluation, report -> data/demo/"
+	@echo "make demo        the whole pipeline, small (about 6 min on 2 cores once installed): houses drawn, data, training, evaluation, report -> data/demo/"
 	@echo "make data        a training store (DATA=$(DATA): datagen/configs/<name>.yaml or a YAML; WORKERS=$(WORKERS))"
 	@echo "make inspect     metadata, bin histograms and a PNG of samples of STORE=$(STORE)"
 	@echo "make train       train and export (CONFIG=$(CONFIG)) -> data/runs/<run>/, data/exports/<run>/ (<run>: the last YAML's name)"
