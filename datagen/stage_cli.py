@@ -15,6 +15,7 @@ It lives at the bottom layer so that every stage (datagen, model, navigator) may
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -48,6 +49,16 @@ def save_config(parser: ArgumentParser, cfg: Namespace, path: str | Path) -> Pat
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(f"# {invocation()}\n" + resolved(parser, cfg))
+    return path
+
+
+def save_results(parser: ArgumentParser, cfg: Namespace, out: str | Path, results: dict, name: str = "results.json") -> Path:
+    """Write a job's numbers to `out/<name>` (JSON) and its resolved settings to
+    `out/config.yaml`; returns the JSON file's path."""
+    path = Path(out) / name
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(results, indent=2))
+    save_config(parser, cfg, path.parent / "config.yaml")
     return path
 
 

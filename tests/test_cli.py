@@ -14,6 +14,7 @@ import yaml
 
 from datagen.dataset.generate import DataGenConfig, config_path, run
 from datagen.dataset.store import open_store
+from datagen.stage_cli import save_results, stage_parser
 from navigator import cli
 
 REPO = Path(__file__).resolve().parents[1]
@@ -165,3 +166,14 @@ def test_named_eval_suites_resolve_to_valid_settings(config):
     SuiteConfig(split=a.split, first_house=a.first_house, num_houses=a.houses, episodes_per_house=a.episodes_per_house,
                 max_steps=a.max_steps, seed=a.seed)
     assert a.out in (f"data/eval/{config.stem}", f"data/{config.stem}/eval")
+
+
+def test_save_results_writes_the_numbers_and_the_resolved_settings(tmp_path):
+    """The benchmarks and stats write their numbers and the settings that rerun them."""
+    ap = stage_parser("a job")
+    ap.add_argument("--houses", type=int, default=3)
+    cfg = ap.parse_args(["--houses", "5"])
+    path = save_results(ap, cfg, tmp_path / "out", {"houses_per_s": 1.5}, "stats.json")
+    assert path == tmp_path / "out" / "stats.json"
+    assert yaml.safe_load(path.read_text()) == {"houses_per_s": 1.5}
+    assert yaml.safe_load((tmp_path / "out" / "config.yaml").read_text()) == {"houses": 5}

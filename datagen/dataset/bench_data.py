@@ -19,7 +19,7 @@ import numpy as np
 
 from datagen.dataset.generate import DataGenConfig, run
 from datagen.explore.mapper import SemanticMapper
-from datagen.stage_cli import save_config, stage_parser
+from datagen.stage_cli import save_results, stage_parser
 from datagen.world.camera import Pose
 from datagen.world.houses import generate_house_with_topdown
 from datagen.world.simulator import TURN_LEFT, SimConfig, Simulator
@@ -73,9 +73,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
         "bytes_per_sample_on_disk": one["bytes_per_sample"],
     })
     print(json.dumps(res, indent=2))
-    Path(args.out).mkdir(parents=True, exist_ok=True)
-    (Path(args.out) / "results.json").write_text(json.dumps(res, indent=2))
-    save_config(ap, args, Path(args.out) / "config.yaml")
+    save_results(ap, args, args.out, res)
 
 
 if __name__ == "__main__":

@@ -9,13 +9,11 @@ grid centred on the house, the size the agent's map has.
 
 from __future__ import annotations
 
-import json
 import time
-from pathlib import Path
 
 import numpy as np
 
-from datagen.stage_cli import save_config, stage_parser
+from datagen.stage_cli import save_results, stage_parser
 from datagen.world.geodesic import target_distance_maps
 from datagen.world.houses import generate_house, house_seed
 from datagen.world.topdown import GridSpec, TopDownConfig, compute_topdown
@@ -64,9 +62,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     print(f"24 m global grid (480 x 480): top-down {1000 * t_td24:.1f} ms, ground truth 6 targets "
           f"{1000 * t_gt24:.1f} ms, total {1000 * (t_td24 + t_gt24):.1f} ms (goal < 1000 ms)")
     res.update(topdown_ms_480=1000 * t_td24, ground_truth_ms_480=1000 * t_gt24)
-    Path(args.out).mkdir(parents=True, exist_ok=True)
-    (Path(args.out) / "results.json").write_text(json.dumps(res, indent=2))
-    save_config(ap, args, Path(args.out) / "config.yaml")
+    save_results(ap, args, args.out, res)
 
 
 if __name__ == "__main__":

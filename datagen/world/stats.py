@@ -10,14 +10,13 @@ often than chance.
 
 from __future__ import annotations
 
-import json
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from datagen.stage_cli import save_config, stage_parser
+from datagen.stage_cli import save_results, stage_parser
 from datagen.world.categories import TARGET_CATEGORIES
 from datagen.world.scene import Scene, SceneObject
 
@@ -165,11 +164,10 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     print("\nroom types joined by an opening: count, lift over independent placement")
     for key, v in sorted(lift.items(), key=lambda kv: -kv[1]["lift"]):
         print(f"{key:42s} {v['openings']:5d} {v['lift']:6.2f}")
-    text = json.dumps({**stats, "adjacency_lift": lift}, indent=2)
-    for path in [Path(args.out) / "stats.json", *([Path(args.json)] if args.json else [])]:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(text)
-    save_config(ap, args, Path(args.out) / "config.yaml")
+    path = save_results(ap, args, args.out, {**stats, "adjacency_lift": lift}, "stats.json")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(path.read_text())
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ from pathlib import Path
 import torch
 
 from datagen.spec import SPEC
-from datagen.stage_cli import save_config, stage_parser
+from datagen.stage_cli import save_results, stage_parser
 from model.losses import bin_weights, bins_from_distance, weighted_ce_loss
 from model.network import DistanceUNet, UNetConfig
 
@@ -108,9 +108,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
         res["data_pipeline_samples_per_s_1_process"] = round(pipeline_speed(Path(args.store)), 1)
     res["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
     print(json.dumps(res, indent=2))
-    Path(args.out).mkdir(parents=True, exist_ok=True)
-    (Path(args.out) / "results.json").write_text(json.dumps(res, indent=2))
-    save_config(ap, args, Path(args.out) / "config.yaml")
+    save_results(ap, args, args.out, res)
 
 
 if __name__ == "__main__":

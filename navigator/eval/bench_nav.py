@@ -10,11 +10,10 @@ rendering is timed apart, since the paper's total leaves the sensor out.
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import torch
 
-from datagen.stage_cli import save_config, stage_parser
+from datagen.stage_cli import save_results, stage_parser
 from navigator.eval.episodes import SuiteConfig, make_episodes
 from navigator.eval.evaluate import timing_ms
 from navigator.eval.report import timing_markdown
@@ -49,9 +48,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
         print(timing_markdown({k: v for k, v in ms.items() if not k.startswith("simulator")}))
         print(f"simulator + evaluator: {ms['simulator + evaluator']:.1f} ms per step\n", flush=True)
     print(json.dumps(out, indent=2))
-    Path(a.out).mkdir(parents=True, exist_ok=True)
-    (Path(a.out) / "results.json").write_text(json.dumps(out, indent=2))
-    save_config(ap, a, Path(a.out) / "config.yaml")
+    save_results(ap, a, a.out, out)
 
 
 if __name__ == "__main__":
