@@ -265,11 +265,12 @@ def spec_from_fields(fields: Mapping[str, Any], running: Spec = SPEC) -> dict:
     return d
 
 
-def check_spec(recorded: Mapping, where: str, running: Spec = SPEC, fields: Mapping[str, Any] | None = None) -> None:
+def check_spec(recorded: Mapping | None, where: str, running: Spec = SPEC, fields: Mapping[str, Any] | None = None) -> None:
     """Raise a ValueError naming `where` and every difference between a recorded spec and
     the running one. `fields` (dotted path -> value): separately recorded values, checked
-    the same way (see spec_from_fields)."""
-    diffs = spec_differences(recorded, running)
+    the same way (see spec_from_fields); `recorded` None: data made before the spec was
+    recorded, checked on its `fields` alone."""
+    diffs = [] if recorded is None else spec_differences(recorded, running)
     if fields:
         diffs += [x for x in spec_differences(spec_from_fields(fields, running), running) if x not in diffs]
     if diffs:

@@ -22,7 +22,7 @@ from typing import Any
 import torch
 from safetensors.torch import load_file, save_file
 
-from datagen.spec import SPEC, check_spec, spec_from_fields
+from datagen.spec import SPEC, check_spec
 from datagen.world.bins import validate_partition
 from datagen.world.categories import MAP_CHANNELS, TARGET_CATEGORIES
 from model.network import DistanceUNet, UNetConfig
@@ -71,8 +71,7 @@ class ExportConfig:
 
     def check_spec(self, where: str) -> None:
         """ValueError naming `where` and every field where this export and the running spec differ."""
-        fields = self.spec_fields()
-        check_spec(self.spec if self.spec is not None else spec_from_fields(fields), where, fields=fields)
+        check_spec(self.spec, where, fields=self.spec_fields())
 
     def to_json(self) -> dict:
         d = asdict(self)

@@ -143,6 +143,10 @@ def test_check_spec_names_the_place_and_every_difference():
     with pytest.raises(ValueError, match=r"y\.json .*map\.cell_size_m: recorded 0\.1"):
         check_spec(SPEC.to_json(), "y.json", fields={"map.cell_size_m": 0.1})
     assert spec_differences(spec_from_fields({"map.cell_size_m": 0.05, "categories.targets": SPEC.categories.targets})) == []
+    # data made before the spec was recorded: its fields alone
+    check_spec(None, "old.zarr", fields={"map.cell_size_m": 0.05, "map.local_size_cells": 240})
+    with pytest.raises(ValueError, match=r"old\.zarr .*1 difference: map\.local_size_cells: recorded 120, running 240"):
+        check_spec(None, "old.zarr", fields={"map.cell_size_m": 0.05, "map.local_size_cells": 120})
 
 
 # -- stores and exports record the spec and are checked against it ------------------------------

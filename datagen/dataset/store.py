@@ -42,7 +42,7 @@ import numpy as np
 import zarr
 from zarr.codecs import ZstdCodec
 
-from datagen.spec import SPEC, check_spec, spec_from_fields
+from datagen.spec import SPEC, check_spec
 from datagen.world.categories import MAP_CHANNELS, NUM_MAP_CHANNELS, TARGET_CATEGORIES
 
 FORMAT = "distnav-dataset"
@@ -89,7 +89,7 @@ def create_store(path: str | Path, layout: StoreLayout, attrs: dict) -> zarr.Gro
     """A new, empty store. `attrs` (generator version, config, seeds) go into the root, with
     the running spec; a layout whose map differs from the spec is refused."""
     fields = {"map.cell_size_m": layout.cell_size_m, "map.local_size_cells": layout.local_size_cells}
-    check_spec(spec_from_fields(fields), f"the layout of store {path}")
+    check_spec(None, f"the layout of store {path}", fields=fields)
     root = zarr.open_group(str(path), mode="w-", zarr_format=3)
     root.attrs.update(
         {
@@ -134,9 +134,7 @@ def open_store(path: str | Path, mode: str = "r") -> zarr.Group:
             "(regenerate the store, or convert it)"
         )
     a = root.attrs
-    fields = {dotted: a[key] for key, dotted in _SPEC_ATTRS.items() if key in a}
-    recorded = a.get("spec")
-    check_spec(recorded if recorded is not None else spec_from_fields(fields), p, fields=fields)
+    check_spec(a.get("spec"), p, fields={dotted: a[key] for key, dotted in _SPEC_ATTRS.items() if key in a})
     return root
 
 
