@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from navigator.agent.targets import add_votes, big_pieces, nearest_cell_m, plurality, trusted_cells
+from navigator.agent.targets import add_votes, big_pieces, nearest_cell, nearest_cell_m, plurality, trusted_cells
 
 
 def test_add_votes_counts_interior_pixels_once_per_cell():
@@ -48,6 +48,15 @@ def test_big_pieces_keeps_pieces_of_min_cells():
     assert big_pieces(m, 2).sum() == 6
     assert not big_pieces(m, 7).any()  # fewer cells in all than the minimum
     assert not big_pieces(m, 5).any()
+
+
+def test_nearest_cell_of_a_mask():
+    m = np.zeros((10, 10), bool)
+    assert nearest_cell(m, (2.5, 2.5)) is None
+    m[1, 8] = m[7, 3] = m[7, 4] = True
+    assert nearest_cell(m, (6.0, 5.0)) == (7, 4)
+    assert nearest_cell(m, (0.0, 9.0)) == (1, 8)
+    assert nearest_cell(m, (7.0, 3.5)) == (7, 3)  # a tie: the first in row-major order
 
 
 def test_nearest_cell_m_against_a_hand_computation():

@@ -57,10 +57,18 @@ from navigator.agent.config import NavigatorConfig
 from navigator.agent.distance import DistanceSource, ModelDistance, Prediction, smooth_value
 from navigator.agent.doors import DoorClassifier
 from navigator.agent.observation import parse_observation
-from navigator.agent.record import StageClock, StepRecord, nearest_cell, read_only
+from navigator.agent.record import StageClock, StepRecord, read_only
 from navigator.agent.stall import StallMonitor
 from navigator.agent.strategies import select_goal
-from navigator.agent.targets import add_votes, big_pieces, nearest_cell_m, plurality, support_region, trusted_cells
+from navigator.agent.targets import (
+    add_votes,
+    big_pieces,
+    nearest_cell,
+    nearest_cell_m,
+    plurality,
+    support_region,
+    trusted_cells,
+)
 
 _MODEL_STRATEGIES = ("pp", "cf", "def", "oracle")
 

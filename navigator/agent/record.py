@@ -100,15 +100,6 @@ class StepRecord:
         return (r, c) if 0 <= r < n_r and 0 <= c < n_c else None
 
 
-def nearest_cell(mask: np.ndarray, rc: tuple[float, float]) -> tuple[int, int] | None:
-    """The cell of `mask` nearest to the continuous cell `rc` (the first on a tie); None if empty."""
-    cells = np.argwhere(mask)
-    if not len(cells):
-        return None
-    i = np.argmin(((cells - np.array(rc)) ** 2).sum(1))
-    return int(cells[i, 0]), int(cells[i, 1])
-
-
 class StageClock:
     """Wall-clock time of one step per stage (TIMING_STAGES), in milliseconds."""
 

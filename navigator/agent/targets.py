@@ -77,6 +77,15 @@ def support_region(target: np.ndarray, obstacle: np.ndarray, tall: np.ndarray, r
     return out
 
 
+def nearest_cell(mask: np.ndarray, rc: tuple[float, float]) -> tuple[int, int] | None:
+    """The cell of `mask` nearest to the continuous cell `rc` (the first on a tie); None if empty."""
+    cells = np.argwhere(mask)
+    if not len(cells):
+        return None
+    i = np.argmin(((cells - np.array(rc)) ** 2).sum(1))
+    return int(cells[i, 0]), int(cells[i, 1])
+
+
 def nearest_cell_m(mask: np.ndarray, rc, cell_size_m: float) -> float:
     """Straight-line distance (m) from the continuous position `rc` (cells, centres at
     +0.5) to the centre of the nearest cell of `mask`; inf when the mask is empty."""
