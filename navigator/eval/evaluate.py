@@ -171,7 +171,9 @@ def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: di
     for ours, against in comparisons(cfg.methods, cfg.semantics):
         diffs += paired_differences(runs.records, ours, against)
     sections: dict[str, str] = {}
-    cmd = invocation("navigator.eval.evaluate") if "evaluate" in sys.argv[0] or invocation().startswith("distnav") else "navigator.eval.evaluate.evaluate()"
+    cmd = invocation("navigator.eval.evaluate")  # a command line, or the function called from Python
+    if not (cmd.startswith("distnav") or "evaluate" in sys.argv[0]):
+        cmd = "navigator.eval.evaluate.evaluate()"
     n_runs = len(runs.records)
     sections["Setup"] = "\n".join([
         f"- command: `{cmd}`",
