@@ -252,10 +252,14 @@ def spec_differences(recorded: Mapping, running: Spec = SPEC) -> list[str]:
     return out
 
 
-def spec_from_fields(fields: Mapping[str, Any], running: Spec = SPEC) -> dict:
+def spec_from_fields(fields: Mapping[str, Any], running: Spec = SPEC, whole: Sequence[str] = ()) -> dict:
     """The running spec's to_json with some fields replaced by recorded values, given by
-    dotted path: the comparable form of a store's or export's older, separate attributes."""
+    dotted path: the comparable form of a store's or export's older, separate attributes.
+    The sections named in `whole` (e.g. "camera") are recorded whole: they start empty
+    rather than from the running values, so a field the record lacks is a difference."""
     d = running.to_json()
+    for section in whole:
+        d[section] = {}
     for path, value in fields.items():
         *parents, name = path.split(".")
         node = d
@@ -265,14 +269,17 @@ def spec_from_fields(fields: Mapping[str, Any], running: Spec = SPEC) -> dict:
     return d
 
 
-def check_spec(recorded: Mapping | None, where: str, running: Spec = SPEC, fields: Mapping[str, Any] | None = None) -> None:
+def check_spec(recorded: Mapping | None, where: str, running: Spec = SPEC, fields: Mapping[str, Any] | None = None,
+               whole: Sequence[str] = ()) -> None:
     """Raise a ValueError naming `where` and every difference between a recorded spec and
     the running one. `fields` (dotted path -> value): separately recorded values, checked
-    the same way (see spec_from_fields); `recorded` None: data made before the spec was
-    recorded, checked on its `fields` alone."""
+    the same way (see spec_from_fields, and its `whole`); both are checked when both are
+    given; `recorded` None: data made before the spec was recorded, checked on its
+    `fields` alone."""
     diffs = [] if recorded is None else spec_differences(recorded, running)
-    if fields:
-        diffs += [x for x in spec_differences(spec_from_fields(fields, running), running) if x not in diffs]
+    if fields or whole:
+        own = spec_differences(spec_from_fields(fields or {}, running, whole), running)
+        diffs += [x for x in own if x not in diffs]
     if diffs:
         raise ValueError(
             f"{where} was made with another spec than this distnav's (datagen/spec.py), "

@@ -5,6 +5,7 @@
     distnav data --config datagen/configs/default.yaml --workers 2
     distnav train --config model/configs/default.yaml      # the rest goes to LightningCLI fit
     distnav eval --config navigator/configs/val.yaml --export data/exports/default
+    distnav merge data/eval/h0_19 data/eval/h20_79 --out data/eval/h0_79   # disjoint eval runs
     distnav bench all                  # or: bench world | data | train | nav
 
 Every job but train reads its settings from flags and from YAML (`--config`, later files
@@ -29,6 +30,7 @@ JOBS: dict[str, tuple[str, str]] = {
     "export": ("model.train.export_ckpt", "export a training checkpoint as a navigator export, validated afresh"),
     "ablate": ("model.train.ablate", "the partition / regression ablation (table III): one run per variant, one table"),
     "eval": ("navigator.eval.evaluate", "score methods on ObjectNav episodes in held-out houses: SR, SPL, report"),
+    "merge": ("navigator.eval.merge", "join the records of eval runs over disjoint houses (same settings) into one report"),
     "bench": ("", "benchmarks: bench world | data | train | nav | all"),
 }
 BENCHES: dict[str, tuple[str, str]] = {

@@ -60,7 +60,8 @@ def test_make_episodes_is_deterministic_and_seeded(suite_episodes):
     assert make_episodes(SUITE) == suite_episodes
     other = make_episodes(SuiteConfig(num_houses=2, episodes_per_house=4, seed=4))
     assert [e.start for e in other] != [e.start for e in suite_episodes]
-    assert [e.episode_id for e in suite_episodes] == list(range(len(suite_episodes)))
+    # ids: house seed * 100 + the index in the house (unique across suites and splits)
+    assert [e.episode_id for e in suite_episodes] == [s * 100 + k for s in (1_100_000, 1_100_001) for k in range(4)]
 
 
 def test_episodes_are_in_test_houses(suite_episodes):
@@ -131,9 +132,12 @@ def test_goals_above_the_semantic_band_are_not_findable(scene_kit):
 
 
 def test_goals_cycle_through_categories(suite_episodes):
+    """Each house starts the cycle at (its index in the split * episodes per house) mod 6,
+    where it would stand had every earlier house every category; then the next present."""
     min_d = SUITE.success_distance_m + SUITE.min_start_margin_m
-    nxt, expected = 0, []
+    expected = []
     for i in range(SUITE.num_houses):
+        nxt = i * SUITE.episodes_per_house % 6
         scene, td, gt = load_house(house_seed("test", i))
         near = findable_distance_maps(SUITE, scene, td, gt)
         ok = np.isfinite(near) & (near >= min_d) & (gt >= min_d)
@@ -145,10 +149,10 @@ def test_goals_cycle_through_categories(suite_episodes):
             nxt = (t + 1) % 6
     assert [e.goal for e in suite_episodes] == expected
     assert len({e.goal for e in suite_episodes}) >= 4  # the cycle spreads the goals
-    # house_episodes continues the cycle where it is told to
-    scene, td, gt = load_house(house_seed("test", 0))
-    eps, after = house_episodes(SuiteConfig(num_houses=1, episodes_per_house=1), 0, scene, td, gt, 1)
-    assert target_index(eps[0].goal) >= 1 and after == (target_index(eps[0].goal) + 1) % 6
+    # house 1 of a suite that starts there begins the cycle where it does in the suite from house 0
+    scene, td, gt = load_house(house_seed("test", 1))
+    alone = house_episodes(SuiteConfig(first_house=1, num_houses=1, episodes_per_house=4, seed=3), 0, scene, td, gt)
+    assert alone == suite_episodes[4:]
 
 
 def test_episodes_round_trip(tmp_path, suite_episodes):
@@ -220,10 +224,14 @@ def eval_runs(tiny_export_eval, tmp_path_factory):
     out = {}
     for workers in (1, 2):
         cfg = eval_config(tiny_export_eval, root / f"w{workers}", workers)
-        if workers == 2:  # a figure an earlier run left in the folder
+        overwrite = False
+        if workers == 2:  # a figure an earlier run left in the folder: refused, then replaced with --overwrite
             (root / "w2" / "figures").mkdir(parents=True)
             (root / "w2" / "figures" / "Ours-CF_ep999_chair.mp4").write_bytes(b"old")
-        out[workers] = (cfg, evaluate(cfg, progress=False))
+            with pytest.raises(FileExistsError, match=r"not empty \(figures\)"):
+                evaluate(cfg, progress=False)
+            overwrite = True
+        out[workers] = (cfg, evaluate(cfg, progress=False, overwrite=overwrite))
     return out
 
 
@@ -237,7 +245,8 @@ def test_evaluate_writes_report_results_and_figures(eval_runs):
     assert "Ours-CF" in md.split("## Paired differences")[1].split("##")[0]
     data = json.loads((out / "results.json").read_text())
     recs = data["records"]
-    assert sorted((r["method"], r["episode_id"]) for r in recs) == [(m, e) for m in ("Ours-CF", "RandomExp") for e in (0, 1)]
+    seed = SPLIT_SEEDS["test"][0]
+    assert sorted((r["method"], r["episode_id"]) for r in recs) == [(m, e) for m in ("Ours-CF", "RandomExp") for e in (seed * 100, seed * 100 + 1)]
     for r in recs:
         assert r["semantics"] == "detector" and r["house_seed"] == SPLIT_SEEDS["test"][0]
         assert 1 <= r["steps"] <= 25 and 0.0 <= r["spl"] <= 1.0
@@ -245,7 +254,7 @@ def test_evaluate_writes_report_results_and_figures(eval_runs):
     assert len(res["records"]) == 4
     cfg_eps, eps = load_episodes(out / "episodes.json")
     assert cfg_eps == cfg.suite and len(eps) == 2
-    stem = f"Ours-CF_ep000_{eps[0].goal.replace(' ', '-')}"
+    stem = f"Ours-CF_ep{eps[0].episode_id}_{eps[0].goal.replace(' ', '-')}"
     figs = out / "figures"
     assert (figs / f"{stem}.mp4").stat().st_size > 0 and (figs / f"{stem}.png").stat().st_size > 0
     assert sorted(p.name for p in figs.iterdir()) == [f"{stem}.mp4", f"{stem}.png"]  # figures=1: one episode
@@ -266,8 +275,8 @@ def test_report_lists_only_this_runs_figures(eval_runs):
     cfg, _ = eval_runs[2]
     out = Path(cfg.out)
     md = (out / "report.md").read_text()
-    assert (out / "figures" / "Ours-CF_ep999_chair.mp4").read_bytes() == b"old"  # left alone
-    assert "ep999" not in md and "Ours-CF_ep000_" in md.split("## Figures")[1]
+    assert not (out / "figures" / "Ours-CF_ep999_chair.mp4").exists()  # --overwrite cleared figures/
+    assert "ep999" not in md and f"Ours-CF_ep{SPLIT_SEEDS['test'][0] * 100}_" in md.split("## Figures")[1]
 
 
 def test_evaluate_is_independent_of_worker_count(eval_runs):
@@ -317,7 +326,7 @@ def test_unknown_figure_episode_is_refused_before_any_run(tiny_export_eval, tmp_
     cfg = replace(eval_config(tiny_export_eval, tmp_path / "figs", 1), figure_episodes=(99,))
     with pytest.raises(ValueError, match=r"figure episodes \[99\]"):
         evaluate(cfg, progress=False)
-    assert not (tmp_path / "figs" / "results.json").exists()
+    assert not (tmp_path / "figs").exists()  # nothing written, not even the folder
 
 
 def test_the_oracle_is_not_lured_to_a_goal_no_map_can_show(scene_kit):

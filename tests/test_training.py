@@ -19,6 +19,7 @@ import torch
 import yaml
 
 import model.train.module as module_mod
+from datagen.dataset.integrity import StoreIntegrityError
 from datagen.world.bins import DEFAULT_PARTITION_M
 from model.export import load_export
 from model.train.cli import main
@@ -192,18 +193,24 @@ def corrupt_copy(store: Path, tmp_path: Path, shard: int) -> Path:
 
 
 def test_corrupt_shard_raises_naming_the_store_and_shard(tiny_model_store, tmp_path):
+    """A shard object overwritten with other bytes (another size): the reader, the shard list
+    and the data module all refuse it, naming store, shard, house and array, before training
+    (tests/test_faults_store.py tries every kind of object and fault)."""
     bad = corrupt_copy(tiny_model_store, tmp_path, shard=2)
-    keys, _ = list_shards([str(bad)])
-    ds = ShardSamples([str(bad)], keys, shuffle=False)
+    named = r"shard 2 \(samples 4..5, house \d+\): array maps: object maps/c/2/0 has 850 bytes"
+    with pytest.raises(StoreIntegrityError, match=rf"store {bad}: 1 damaged shard .*\n  {named}"):
+        list_shards([str(bad)])
+    ds = ShardSamples([str(bad)], [(0, 1), (0, 2)], shuffle=False)
     assert len(ds.read_shard((0, 1))) == 2  # its neighbours still read
-    with pytest.raises(RuntimeError, match=rf"store {bad}: shard 2 \(samples 4..5\) cannot be read"):
+    with pytest.raises(StoreIntegrityError, match=rf"store {bad}: {named}"):
         ds.read_shard((0, 2))
-    # the same error reaches the training loop through the data module's loader
+    # the data module refuses the store before training starts
     dm = DistanceDataModule(stores=[str(bad)], num_workers=0, batch_size=8, val_fraction=0.0, augment=False,
                             pin_memory=False)
-    dm.setup("fit")
-    with pytest.raises(RuntimeError, match=rf"store {bad}: shard 2"):
-        list(dm.train_dataloader())
+    with pytest.raises(StoreIntegrityError, match=rf"(?s)store {bad}: .*{named}"):
+        dm.prepare_data()
+    with pytest.raises(StoreIntegrityError, match=rf"(?s)store {bad}: .*{named}"):
+        dm.setup("fit")
 
 
 def free_port() -> int:

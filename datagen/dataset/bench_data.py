@@ -1,10 +1,19 @@
 """Data-generation benchmark (`distnav bench data`): render and mapping cost per frame,
-end-to-end samples per second per core, bytes per sample on disk, 1 -> 2 worker scaling.
+end-to-end samples per second per core, bytes per sample on disk, 1 -> 2 worker scaling,
+and the cost of the store's integrity step.
 
     distnav bench data [--shards 4] [--out data/bench/data]    # = python -m datagen.dataset.bench_data
 
 End to end means everything a shard does: house generation, ground truth, simulation,
 mapping, exploration policy and planner, packing, compression and the Zarr write.
+
+The integrity step (datagen/dataset/integrity.py) is what a shard's write adds so that it
+can be checked: the GT read back and compared, every object of the shard read for its size
+and CRC-32, the manifest written and read back, the objects checked against it; and, once
+per run, the size check of every complete shard (when a run starts and in its summary).
+Each shard of one worker is written both with it and without it (the writes of format
+version 1), in alternating order; `integrity_overhead_fraction` is the extra time over the
+shard's time without it (generation and write), in CPU seconds of the process.
 """
 
 from __future__ import annotations
@@ -17,7 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.dataset.generate import DataGenConfig, run
+from datagen.dataset.generate import DataGenConfig, generate_shard, prepare_store, run
+from datagen.dataset.integrity import check_store
+from datagen.dataset.store import SAMPLE_ARRAYS, open_store, write_house_gt, write_shard
 from datagen.explore.mapper import SemanticMapper
 from datagen.stage_cli import save_results, stage_parser
 from datagen.world.camera import Pose
@@ -54,6 +65,57 @@ def end_to_end(cfg: DataGenConfig, workers: int) -> dict:
     return s
 
 
+def _plain_write(root, res) -> None:
+    """A shard's write without the integrity step (the procedure of format version 1): the
+    GT created over any old one, the arrays, the flag."""
+    arr = root["gt"].create_array(str(res.house_seed), shape=res.gt.shape, chunks=res.gt.shape, dtype="float16",
+                                  compressors=root["maps"].compressors, fill_value=np.inf, overwrite=True)
+    arr[...] = res.gt.astype(np.float16)
+    arr.attrs.update({"origin_xy_m": [float(v) for v in res.gt_origin_xy_m], "cell_size_m": float(res.cell_size_m)})
+    s = int(root.attrs["samples_per_shard"])
+    for name in SAMPLE_ARRAYS:
+        root[name][res.shard * s : (res.shard + 1) * s] = res.samples[name]
+    root["complete"][res.shard] = True
+
+
+def integrity_cost(cfg: DataGenConfig, shards: int) -> dict[str, float]:
+    """Per shard of one worker: generation, then the shard written twice, into one store
+    with the integrity step (write_house_gt + write_shard) and into another without it
+    (`_plain_write`), in alternating order; plus the store check a run makes at its start
+    and in its summary. The overhead is (with - without) / (generation + without), in CPU
+    seconds of this process (what other processes on a shared machine do does not count)."""
+    gen = with_ = without = 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        checked, plain = Path(tmp) / "with.zarr", Path(tmp) / "without.zarr"
+        prepare_store(checked, cfg)
+        prepare_store(plain, cfg)
+        roots = open_store(checked, mode="r+"), open_store(plain, mode="r+")
+        for s in range(shards):
+            t0 = time.process_time()
+            res = generate_shard(cfg, s)
+            gen += time.process_time() - t0
+            for which in ((0, 1) if s % 2 == 0 else (1, 0)):
+                t0 = time.process_time()
+                if which == 0:
+                    write_house_gt(roots[0], res.house_seed, res.gt, res.gt_origin_xy_m, res.cell_size_m)
+                    write_shard(roots[0], s, res.samples)
+                    with_ += time.process_time() - t0
+                else:
+                    _plain_write(roots[1], res)
+                    without += time.process_time() - t0
+        t0 = time.process_time()
+        assert check_store(roots[0]).intact == list(range(shards))
+        check_s = time.process_time() - t0
+    base = gen + without
+    return {
+        "shard_cpu_s_generation": gen / shards,
+        "shard_write_cpu_s_with_integrity": with_ / shards,
+        "shard_write_cpu_s_without_integrity": without / shards,
+        "integrity_store_check_cpu_s": check_s,
+        "integrity_overhead_fraction": (with_ - without + 2 * check_s) / base,
+    }
+
+
 def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     ap = stage_parser(__doc__, prog)
     ap.add_argument("--shards", type=int, default=4, help="houses (shards of the default config) generated end to end, per worker count")
@@ -63,6 +125,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     cfg = dataclasses.replace(DataGenConfig(), num_shards=args.shards)
     one = end_to_end(cfg, 1)
     two = end_to_end(cfg, 2)
+    res.update(integrity_cost(cfg, args.shards))
     res.update({
         "sample_every_steps": cfg.sample_every_steps,
         "samples_per_shard": cfg.samples_per_shard,

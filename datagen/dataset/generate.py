@@ -18,6 +18,20 @@ A shard depends only on (seed, shard index, config), so the dataset is the same 
 bit whatever the number of workers or the backend. A run that is killed and started again
 skips the complete shards and rewrites the others whole (datagen/dataset/store.py).
 
+What a run guarantees (datagen/dataset/lock.py; tests/test_faults_writer.py, test_cli_validation.py):
+
+- Validation first: every setting (DataGenConfig, RunOptions; a --config file's syntax, keys
+  and values, named with its file and line) and what `--out` holds (absent, an empty folder
+  or a distnav store) are checked before anything is created: `--seed -1` leaves no trace.
+- One writer: the run holds `<out>.lock` from start to end; a second generator on the store
+  fails at once, naming the holder (pid, host, start time, command). A killed run frees the
+  lock, and its stale lock file blocks nobody. With Ray, the driver holds it.
+- Workers die with the generator (spawned; PR_SET_PDEATHSIG on Linux, a watchdog thread
+  everywhere) and check that it is alive before writing a GT and before flagging a shard.
+- Atomic creation: a new store is built in `<out>.creating-<pid>` and renamed into place;
+  the next run removes a killed creation's leftover. A store an older version left
+  half-created (no `complete` array) holding no data is created again.
+
 This is the one module of datagen/ that uses the agent side (navigator's mapper and
 exploration policies), as the data flow of DESIGN.md section 1 has it; the world modules
 (scene, houses, scans, topdown, geodesic, simulator) never import navigator.
@@ -28,6 +42,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import sys
 import time
 import typing
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -39,22 +54,25 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from datagen.dataset.store import (
-    StoreLayout,
-    check_config_matches,
-    complete_shards,
-    create_store,
-    open_store,
-    pack_map,
-    write_house_gt,
-    write_shard,
+from datagen.dataset.lock import (
+    BACKENDS,
+    RunOptions,
+    StoreFolderError,
+    StoreLock,
+    StoreLockedError,
+    folder_state,
+    open_for_writing,
+    remove_leftovers,
+    stop_if_orphaned,
+    worker_init,
 )
+from datagen.dataset.store import StoreLayout, complete_shards, open_store, pack_map, write_house_gt, write_shard
 from datagen.dataset.summary import summarize
 from datagen.explore.exploration import ExplorationObs, FrontierExp, FrontierExpConfig, RandomExp, RandomExpConfig
 from datagen.explore.mapper import MapperConfig, SemanticMapper
 from datagen.explore.planner import PlannerConfig
 from datagen.spec import SPEC
-from datagen.stage_cli import save_config, stage_parser
+from datagen.stage_cli import FieldError, check_field_types, checked, invocation, require, save_config, stage_parser
 from datagen.world.camera import Pose
 from datagen.world.geodesic import findable_distance_maps, target_distance_maps
 from datagen.world.houses import GENERATOR_VERSION, SPLIT_SEEDS, generate_house_with_topdown, house_seed
@@ -91,28 +109,32 @@ class DataGenConfig:
     scenes_dir: str = ""
 
     def __post_init__(self) -> None:
-        if self.split not in SPLIT_SEEDS:
-            raise ValueError(f"split must be one of {list(SPLIT_SEEDS)}, got {self.split!r}")
+        check_field_types(self)  # types first, so that no comparison below meets a None or a str
+        require(self.split in SPLIT_SEEDS, "split", self.split, f"split must be one of {list(SPLIT_SEEDS)}, got {self.split!r}")
         for name in ("num_shards", "episodes_per_shard", "steps_per_episode", "sample_every_steps"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.sample_every_steps > self.steps_per_episode:
-            raise ValueError("sample_every_steps must not exceed steps_per_episode")
-        if not 0 <= self.frontier_fraction <= 1:
-            raise ValueError(f"frontier_fraction must be a probability, got {self.frontier_fraction}")
+            require(getattr(self, name) >= 1, name, getattr(self, name), f"{name} must be >= 1, got {getattr(self, name)}")
+        require(self.sample_every_steps <= self.steps_per_episode, "sample_every_steps", self.sample_every_steps,
+                f"sample_every_steps must not exceed steps_per_episode ({self.steps_per_episode}), got {self.sample_every_steps}")
+        require(0 <= self.frontier_fraction <= 1, "frontier_fraction", self.frontier_fraction,
+                f"frontier_fraction must be a probability, got {self.frontier_fraction}")
+        require(0 <= self.seed < 2**63, "seed", self.seed, f"seed must be in [0, 2**63), got {self.seed}")
+        require(self.first_house >= 0, "first_house", self.first_house, f"first_house must be >= 0, got {self.first_house}")
         if self.scenes_dir:
             n = len(scan_floors(self.scenes_dir))
             what = f"the {n} scan floors in {self.scenes_dir}"
         else:
             start, stop = SPLIT_SEEDS[self.split]
             n, what = stop - start, f"split {self.split!r}"
-        if self.first_house < 0 or self.first_house + self.num_shards > n:
-            raise ValueError(f"houses {self.first_house}..{self.first_house + self.num_shards - 1} exceed {what}")
-        if self.gt_targets not in GT_TARGETS:
-            raise ValueError(f"gt_targets must be one of {GT_TARGETS}, got {self.gt_targets!r}")
-        if self.min_band_overlap_m < 0:
-            raise ValueError(f"min_band_overlap_m must be >= 0, got {self.min_band_overlap_m}")
-        SimConfig(semantic_mode=self.semantic_mode, collision=self.collision)  # validates both
+        last = self.first_house + self.num_shards - 1
+        require(last < n, "num_shards", self.num_shards, f"houses {self.first_house}..{last} exceed {what} (num_shards {self.num_shards})")
+        require(self.gt_targets in GT_TARGETS, "gt_targets", self.gt_targets, f"gt_targets must be one of {GT_TARGETS}, got {self.gt_targets!r}")
+        require(0 <= self.min_band_overlap_m < np.inf, "min_band_overlap_m", self.min_band_overlap_m,
+                f"min_band_overlap_m must be >= 0 and finite, got {self.min_band_overlap_m}")
+        for name in ("semantic_mode", "collision"):
+            try:
+                SimConfig(**{name: getattr(self, name)})
+            except ValueError as e:
+                raise FieldError(name, getattr(self, name), str(e)) from None
 
     @property
     def samples_per_episode(self) -> int:
@@ -255,73 +277,71 @@ def generate_shard(cfg: DataGenConfig, shard: int, mapper_cfg: MapperConfig | No
     return ShardResult(shard, seed, out, gt, td.grid.origin_xy_m, cell, time.perf_counter() - t0, steps)
 
 
-def _shard_task(store_path: str, cfg_dict: dict, shard: int) -> tuple[int, float, int]:
-    """One worker's job: generate a shard and write it (GT first, the completion mark last)."""
+def _shard_task(store_path: str, cfg_dict: dict, shard: int, owner_pid: int | None = None) -> tuple[int, float, int]:
+    """One worker's job: generate a shard and write it (GT first, the completion mark last),
+    each write only while the generator `owner_pid` (the worker's parent) is alive."""
     cfg = DataGenConfig(**cfg_dict)
     res = generate_shard(cfg, shard)
     root = open_store(store_path, mode="r+")
+    stop_if_orphaned(owner_pid)
     write_house_gt(root, res.house_seed, res.gt, res.gt_origin_xy_m, res.cell_size_m)
+    stop_if_orphaned(owner_pid)  # write_shard flags the shard complete: never for a generator that is gone
     write_shard(root, shard, res.samples)
     return shard, res.seconds, res.steps
 
 
 def prepare_store(out: Path, cfg: DataGenConfig) -> list[int]:
-    """Create the store, or open it to resume; returns the shards still to do."""
+    """Create the store (atomically), or open it to resume; returns the shards still to do.
+    Call it holding the store's lock."""
     cfg_dict = dataclasses.asdict(cfg)
-    if out.exists():
-        root = open_store(out, mode="r+")
-        made_by = root.attrs.get("datagen_version")
-        if made_by != DATAGEN_VERSION:
-            raise ValueError(
-                f"{out} was made by data generation version {made_by!r}, this is {DATAGEN_VERSION!r}: "
-                "its shards would mix two procedures; use a new --out"
-            )
-        check_config_matches(root, cfg_dict)
-    else:
-        layout = StoreLayout(cfg.num_shards, cfg.samples_per_shard)  # the map of datagen.spec, as MapperConfig()'s
-        attrs = {
-            "generator": "distnav.datagen.generate", "generator_version": GENERATOR_VERSION,
-            "datagen_version": DATAGEN_VERSION, "config": cfg_dict, "seed": cfg.seed,
-        }
-        if cfg.scenes_dir:  # house key i of the store is this floor
-            attrs["scan_floors"] = [list(f) for f in scan_floors(cfg.scenes_dir)]
-        root = create_store(out, layout, attrs)
-    done = set(complete_shards(root).tolist())
+    attrs = {
+        "generator": "distnav.datagen.generate", "generator_version": GENERATOR_VERSION,
+        "datagen_version": DATAGEN_VERSION, "config": cfg_dict, "seed": cfg.seed,
+    }
+    if cfg.scenes_dir:  # house key i of the store is this floor
+        attrs["scan_floors"] = [list(f) for f in scan_floors(cfg.scenes_dir)]
+    # the map of datagen.spec, as MapperConfig()'s
+    root = open_for_writing(out, StoreLayout(cfg.num_shards, cfg.samples_per_shard), attrs)
+    # every checksum (one read of the store): a resume also rewrites shards corrupted in place
+    done = set(complete_shards(root, checksums=True).tolist())
     return [s for s in range(cfg.num_shards) if s not in done]
 
 
 def run(out: Path, cfg: DataGenConfig, workers: int = 1, backend: str = "local", address: str | None = None, progress: bool = True) -> dict:
-    """Generate (or finish) a store; returns a summary."""
-    todo = prepare_store(out, cfg)
-    t0 = time.perf_counter()
-    cfg_dict = dataclasses.asdict(cfg)
-    bar = tqdm(total=len(todo) * cfg.samples_per_shard, unit="sample", disable=not progress, desc=f"data {out.name}")
-    steps = 0
-    if backend == "local" and workers <= 1:
-        for s in todo:
-            steps += _shard_task(str(out), cfg_dict, s)[2]
-            bar.update(cfg.samples_per_shard)
-    elif backend == "local":
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-            futures = [pool.submit(_shard_task, str(out), cfg_dict, s) for s in todo]
-            for f in as_completed(futures):
-                steps += f.result()[2]
+    """Generate (or finish) a store, holding its lock; returns a summary. Everything is
+    validated (the options, what `out` holds) before anything is written."""
+    out, opts, cfg_dict = Path(out), RunOptions(workers, backend, address), dataclasses.asdict(cfg)
+    folder_state(out)  # refuse a file or a foreign folder before a lock file is made beside it
+    with StoreLock(out, command=invocation("datagen.dataset.generate")):
+        remove_leftovers(out)
+        todo = prepare_store(out, cfg)
+        t0 = time.perf_counter()
+        bar = tqdm(total=len(todo) * cfg.samples_per_shard, unit="sample", disable=not progress, desc=f"data {out.name}")
+        steps = 0
+        if opts.backend == "local" and opts.workers <= 1:
+            for s in todo:
+                steps += _shard_task(str(out), cfg_dict, s)[2]
                 bar.update(cfg.samples_per_shard)
-    elif backend == "ray":
-        import ray
+        elif opts.backend == "local":  # workers die with this process (datagen/dataset/lock.py)
+            me = os.getpid()
+            with ProcessPoolExecutor(opts.workers, mp_context=get_context("spawn"), initializer=worker_init, initargs=(me,)) as pool:
+                futures = [pool.submit(_shard_task, str(out), cfg_dict, s, me) for s in todo]
+                for f in as_completed(futures):
+                    steps += f.result()[2]
+                    bar.update(cfg.samples_per_shard)
+        else:  # ray: the driver holds the lock; Ray ends a driver's tasks when it exits
+            import ray
 
-        if not ray.is_initialized():
-            ray.init(address=address, num_cpus=None if address else workers, include_dashboard=False, log_to_driver=False)
-        task = ray.remote(_shard_task)
-        pending = [task.remote(str(out), cfg_dict, s) for s in todo]
-        while pending:
-            ready, pending = ray.wait(pending, num_returns=1)
-            steps += ray.get(ready[0])[2]
-            bar.update(cfg.samples_per_shard)
-    else:
-        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
-    bar.close()
-    return summarize(out, time.perf_counter() - t0, len(todo), steps)
+            if not ray.is_initialized():
+                ray.init(address=opts.address, num_cpus=None if opts.address else opts.workers, include_dashboard=False, log_to_driver=False)
+            task = ray.remote(_shard_task)
+            pending = [task.remote(str(out), cfg_dict, s) for s in todo]
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1)
+                steps += ray.get(ready[0])[2]
+                bar.update(cfg.samples_per_shard)
+        bar.close()
+        return summarize(out, time.perf_counter() - t0, len(todo), steps)
 
 
 # the help of each DataGenConfig field on the command line, with its unit
@@ -352,7 +372,7 @@ def parser(prog: str | None = None):
     ap = stage_parser(__doc__, prog)
     ap.add_argument("--out", type=str, default="data/datasets/default", help="the Zarr store (a folder) to create or resume")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes (the content does not depend on it)")
-    ap.add_argument("--backend", choices=("local", "ray"), default="local", help="local processes or a Ray cluster")
+    ap.add_argument("--backend", choices=BACKENDS, default="local", help="local processes or a Ray cluster")
     ap.add_argument("--address", type=str | None, default=None, help="Ray cluster address (ray backend), e.g. auto")
     defaults, types = DataGenConfig(), typing.get_type_hints(DataGenConfig)
     for f in dataclasses.fields(DataGenConfig):
@@ -363,11 +383,17 @@ def parser(prog: str | None = None):
 def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     ap = parser(prog)
     args = ap.parse_args(argv)
+    cfg = checked(ap, args, lambda: DataGenConfig(**{f.name: args[f.name] for f in dataclasses.fields(DataGenConfig)}))
+    opts = checked(ap, args, lambda: RunOptions(args.workers, args.backend, args.address))
+    if "://" in args.out:  # the lock and the atomic creation need a file system
+        ap.error(f"--out {args.out}: distnav data writes a local or shared-file-system folder; copy the store to "
+                 "object storage afterwards (training reads stores from any URL Zarr opens)")
+    out = Path(args.out)
+    checked(ap, args, lambda: folder_state(out))
     try:
-        cfg = DataGenConfig(**{f.name: args[f.name] for f in dataclasses.fields(DataGenConfig)})
-    except (ValueError, FileNotFoundError) as e:
-        ap.error(str(e))
-    summary = run(Path(args.out), cfg, args.workers, args.backend, args.address)
+        summary = run(out, cfg, opts.workers, opts.backend, opts.address)
+    except (StoreLockedError, StoreFolderError) as e:
+        sys.exit(f"error: {e}")
     summary["config"] = str(save_config(ap, args, config_path(args.out)))
     from datagen.dataset.inspect_store import bin_histograms
 

@@ -1,6 +1,13 @@
-"""Inspect a dataset store: metadata, counts, per-target bin histograms, a PNG of samples.
+"""Inspect a dataset store: metadata, counts, per-target bin histograms, a PNG of samples,
+and its integrity.
 
     distnav inspect data/datasets/default [--png data/figures/samples.png]    # = python -m datagen.dataset.inspect_store
+    distnav inspect data/datasets/default --verify                             # every checksum, per shard
+
+Every flagged shard is checked against its manifest (its objects present with their sizes;
+with --verify, every object's CRC-32 too, datagen/dataset/integrity.py): the shards that
+fail are listed by shard, house and array, counted out of `shards_complete`, left out of
+the histograms and the PNG, and the command exits with an error after printing the report.
 
 The histograms count the ground-truth bins (default partition [1, 2, 4, 8, inf] m) over
 B_exp, the cells within 1 m of the exploration frontier, where the loss is taken. The PNG
@@ -17,7 +24,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from jsonargparse import ActionYesNo  # noqa: E402
 
+from datagen.dataset.integrity import StoreCheck, StoreIntegrityError, check_store  # noqa: E402
 from datagen.dataset.store import HouseGTCache, complete_shards, open_store, unpack_maps  # noqa: E402
 from datagen.explore.frontier import near_frontier_mask  # noqa: E402
 from datagen.stage_cli import stage_parser  # noqa: E402
@@ -25,28 +34,31 @@ from datagen.world.bins import DEFAULT_PARTITION_M, distance_to_bins  # noqa: E4
 from datagen.world.categories import CATEGORY_COLORS_RGB, NUM_SEMANTIC, TARGET_CATEGORIES  # noqa: E402
 
 
-def complete_indices(root) -> np.ndarray:
+def complete_indices(root, shards=None) -> np.ndarray:
+    """The sample indices of `shards` (default: the complete ones, store.complete_shards)."""
     s = int(root.attrs["samples_per_shard"])
-    shards = complete_shards(root)
+    shards = np.asarray(complete_shards(root) if shards is None else shards, dtype=np.int64)
     return (shards[:, None] * s + np.arange(s)[None, :]).reshape(-1)
 
 
-def bin_histograms(path: Path, max_samples: int = 200, partition_m=DEFAULT_PARTITION_M, seed: int = 0) -> dict[str, list[int]]:
-    """Per target, the count of GT bins over B_exp in (up to) max_samples random samples."""
+def bin_histograms(path: Path, max_samples: int = 200, partition_m=DEFAULT_PARTITION_M, seed: int = 0,
+                   shards=None) -> dict[str, list[int]]:
+    """Per target, the count of GT bins over B_exp in (up to) max_samples random samples (of
+    `shards`, default the complete ones)."""
     root = open_store(path)
-    idx = complete_indices(root)
+    idx = complete_indices(root, shards)
     if len(idx) == 0:
         return {t: [0] * len(partition_m) for t in TARGET_CATEGORIES}
     rng = np.random.default_rng(seed)
     pick = np.sort(rng.choice(idx, size=min(max_samples, len(idx)), replace=False))
     cache = HouseGTCache(root)
-    n = int(root.attrs["local_size_cells"])
+    n, s = int(root.attrs["local_size_cells"]), int(root.attrs["samples_per_shard"])
     hist = np.zeros((len(TARGET_CATEGORIES), len(partition_m)), np.int64)
     maps = unpack_maps(root["maps"].get_orthogonal_selection((pick, slice(None))), n)
-    houses, windows = root["house"][:][pick], root["window_rc"][:][pick]
-    for m, h, w in zip(maps, houses, windows):
+    houses, windows = root["house"].get_orthogonal_selection(pick), root["window_rc"].get_orthogonal_selection((pick, slice(None)))
+    for i, m, h, w in zip(pick, maps, houses, windows):
         mask = near_frontier_mask(m[1], m[0])
-        bins = distance_to_bins(cache.local_gt(h, w), partition_m)
+        bins = distance_to_bins(cache.local_gt(h, w, shard=int(i) // s), partition_m)
         for t in range(len(TARGET_CATEGORIES)):
             hist[t] += np.bincount(bins[t][mask], minlength=len(partition_m))
     return {t: hist[i].tolist() for i, t in enumerate(TARGET_CATEGORIES)}
@@ -61,21 +73,21 @@ def semantic_picture(m: np.ndarray) -> np.ndarray:
     return img
 
 
-def sample_grid_png(path: Path, png: Path, rows: int = 4, target: str = "chair", seed: int = 0) -> Path:
+def sample_grid_png(path: Path, png: Path, rows: int = 4, target: str = "chair", seed: int = 0, shards=None) -> Path:
     root = open_store(path)
-    idx = complete_indices(root)
+    idx = complete_indices(root, shards)
     if len(idx) == 0:
         raise ValueError(f"{path}: no complete shard to draw")
     rng = np.random.default_rng(seed)
     pick = np.sort(rng.choice(idx, size=min(rows, len(idx)), replace=False))
-    n = int(root.attrs["local_size_cells"])
+    n, s = int(root.attrs["local_size_cells"]), int(root.attrs["samples_per_shard"])
     cache = HouseGTCache(root)
     t = TARGET_CATEGORIES.index(target)
     fig, axes = plt.subplots(len(pick), 3, figsize=(10, 3.3 * len(pick)), squeeze=False, constrained_layout=True)
     cmap = plt.get_cmap("RdYlBu", len(DEFAULT_PARTITION_M))
     for row, i in enumerate(pick):
         m = unpack_maps(root["maps"][int(i)], n)
-        gt = cache.local_gt(root["house"][int(i)], root["window_rc"][int(i)])
+        gt = cache.local_gt(root["house"][int(i)], root["window_rc"][int(i)], shard=int(i) // s)
         ar = root["agent_rc"][int(i)]
         axes[row, 0].imshow(semantic_picture(m), origin="lower")
         axes[row, 0].plot(ar[1], ar[0], "k^", ms=6)
@@ -93,17 +105,34 @@ def sample_grid_png(path: Path, png: Path, rows: int = 4, target: str = "chair",
     return png
 
 
-def describe(path: Path) -> dict:
+def describe(path: Path, verify: bool = False, check: StoreCheck | None = None) -> dict:
+    """The store's metadata and counts; `shards_complete` counts the flagged shards that pass
+    the integrity check (sizes, or every checksum with `verify`; or `check`, made already),
+    `shards_damaged` lists the others with what is wrong, `verify` (with verify=True) gives
+    every shard's result."""
     root = open_store(path)
     a = dict(root.attrs)
     s = int(a["samples_per_shard"])
-    done = complete_shards(root)
-    return {
+    check = check or check_store(root, checksums=verify, name=str(path))
+    out = {
         "format": a["format"], "format_version": a["format_version"],
         "generator_version": a.get("generator_version"), "config": a.get("config"),
-        "shards_complete": f"{len(done)} / {a['num_shards']}", "samples": int(len(done) * s),
+        "shards_complete": f"{len(check.intact)} / {a['num_shards']}", "samples": int(len(check.intact) * s),
         "houses": len(root["gt"]), "local_size_cells": a["local_size_cells"], "cell_size_m": a["cell_size_m"],
+        "integrity_checked": check.checked,
+        "shards_damaged": {str(k): [str(p) for p in v] for k, v in sorted(check.damaged.items())},
     }
+    if check.checked == "checksums":
+        out["verify"] = {str(k): "damaged" if k in check.damaged else "ok" for k in sorted({*check.flagged, *check.damaged})}
+    return out
+
+
+def verify_store(path: Path) -> dict:
+    """describe(path, verify=True), or a StoreIntegrityError naming every damaged shard."""
+    check = check_store(open_store(path), checksums=True, name=str(path))
+    if check.damaged:
+        raise check.error()
+    return describe(path, check=check)
 
 
 def main(argv: list[str] | None = None, prog: str | None = None) -> None:
@@ -113,12 +142,20 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     ap.add_argument("--rows", type=int, default=4, help="samples (rows) in the PNG")
     ap.add_argument("--target", default="chair", choices=list(TARGET_CATEGORIES), help="the target whose GT bins the PNG shows")
     ap.add_argument("--max-samples", type=int, default=200, help="random samples the histograms count")
+    ap.add_argument("--verify", action=ActionYesNo, default=False, help="check every object's CRC-32 against the shard manifests")
     args = ap.parse_args(argv)
-    info = describe(Path(args.store))
-    info["bin_histograms_over_B_exp"] = bin_histograms(Path(args.store), args.max_samples)
+    path = Path(args.store)
+    check = check_store(open_store(path), checksums=args.verify, name=args.store)
+    info = describe(path, check=check)
+    info["bin_histograms_over_B_exp"] = bin_histograms(path, args.max_samples, shards=check.intact)
     print(json.dumps(info, indent=2))
     if args.png is not None:
-        print(sample_grid_png(Path(args.store), Path(args.png), args.rows, args.target))
+        print(sample_grid_png(path, Path(args.png), args.rows, args.target, shards=check.intact))
+    if check.damaged:
+        raise SystemExit(f"distnav inspect: {check.error()}")
+
+
+__all__ = ["StoreIntegrityError", "bin_histograms", "describe", "main", "sample_grid_png", "verify_store"]
 
 
 if __name__ == "__main__":

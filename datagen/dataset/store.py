@@ -1,6 +1,6 @@
 """The dataset format: a Zarr v3 store of (local semantic map, ground-truth distance) pairs.
 
-Layout (format version 1):
+Layout (format version 2):
 
     <store>/zarr.json            root attributes: format, format_version, spec (datagen.spec
                                  to_json), map and category parameters, generator version,
@@ -13,17 +13,29 @@ Layout (format version 1):
     house       (N,) int64       house seed (the key of gt/<seed>)
     episode     (N,) int64       episode id, unique in the store
     step        (N,) int32       the episode step the sample was taken at
-    complete    (S,) bool        shard s is fully written (one chunk per shard: workers
-                                 never write the same object)
+    complete    (S,) bool        shard s is fully written (one uncompressed one-byte chunk
+                                 per shard: workers never write the same object)
     gt/<seed>   (6, H, W) float16 continuous ground-truth distance (m, +inf unreachable)
-                                 of one house on its lattice-aligned grid; attributes:
-                                 grid origin and cell size
+                                 of one house on its lattice-aligned grid, one chunk;
+                                 attributes: grid origin and cell size
+    integrity/<s>                the manifest of complete shard s (group attributes): per
+                                 array, the keys of the objects that hold the shard with
+                                 their sizes and CRC-32s (datagen/dataset/integrity.py)
 
 Every per-sample array is chunked by one sample and sharded by `samples_per_shard`
 (Zarr's sharding codec, zstd inside), so shard s holds samples [s*S, (s+1)*S) and is written
-by one worker in one go. A shard counts only once `complete[s]` is set, after all its
-arrays (and its house's GT) are written: a killed run leaves at worst a shard that is not
-complete, which the next run rewrites whole, and readers never see it.
+by one worker in one go. A shard counts only once `complete[s]` is set, after its house's GT
+and all its arrays are written, read back and recorded in its manifest: a killed run leaves
+at worst a shard that is not complete, which the next run rewrites whole, and readers never
+see it. Readers check a shard's objects against its manifest (presence and size) when they
+open it, and its house's GT checksum when they load it; a missing, short or corrupt object,
+or a decode error, is a `StoreIntegrityError` naming store, shard, house and array.
+`complete_shards` counts only flagged shards that pass the size check, so a resumed run
+regenerates the damaged ones. The GT of a house is written in place, never deleted, and a
+GT that differs from the one an intact complete shard records is refused.
+
+Format version 1 (no manifests, a zstd-compressed flag) is still read, with a warning: its
+shards are checked for presence only (maps and GT objects). It is not resumed.
 
 Continuous distances are kept, not bins, so every partition and the regression variant
 train from the same data. `open_store` compares the recorded spec (or, in a store made
@@ -34,7 +46,10 @@ before the spec was recorded, its map and category attributes) with the running 
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,11 +57,29 @@ import numpy as np
 import zarr
 from zarr.codecs import ZstdCodec
 
+from datagen.dataset.integrity import (
+    HINT,
+    MANIFEST_GROUP,
+    SAMPLE_ARRAYS,
+    ShardIndex,
+    ShardManifest,
+    StoreIntegrityError,
+    StoreIntegrityWarning,
+    check_store,
+    named_read,
+    record_shard,
+    store_name,
+    write_manifest,
+)
 from datagen.spec import SPEC, check_spec
 from datagen.world.categories import MAP_CHANNELS, NUM_MAP_CHANNELS, TARGET_CATEGORIES
 
+__all__ = ["SAMPLE_ARRAYS", "StoreIntegrityError", "StoreIntegrityWarning"]
+
 FORMAT = "distnav-dataset"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+READ_VERSIONS = (1, 2)  # version 1: no integrity manifests, read with a warning
+_LOG = logging.getLogger(__name__)
 _ZSTD = ZstdCodec(level=5)
 # root attributes older than the recorded spec, and where each sits in it
 _SPEC_ATTRS = {
@@ -112,8 +145,10 @@ def create_store(path: str | Path, layout: StoreLayout, attrs: dict) -> zarr.Gro
     _per_sample(root, "house", layout, (), "int64")
     _per_sample(root, "episode", layout, (), "int64")
     _per_sample(root, "step", layout, (), "int32")
-    root.create_array("complete", shape=(layout.num_shards,), chunks=(1,), dtype="bool", fill_value=False)
     root.create_group("gt")
+    root.create_group(MANIFEST_GROUP)
+    # the flags last: a store whose `complete` array exists has every other node
+    root.create_array("complete", shape=(layout.num_shards,), chunks=(1,), dtype="bool", fill_value=False, compressors=None)
     return root
 
 
@@ -128,10 +163,21 @@ def open_store(path: str | Path, mode: str = "r") -> zarr.Group:
     if fmt != FORMAT:
         raise ValueError(f"{p} is not a distnav dataset (attribute format = {fmt!r}, expected {FORMAT!r})")
     ver = root.attrs.get("format_version")
-    if ver != FORMAT_VERSION:
+    if ver not in READ_VERSIONS:
         raise ValueError(
-            f"{p} has dataset format_version {ver!r}; this distnav reads version {FORMAT_VERSION} "
+            f"{p} has dataset format_version {ver!r}; this distnav reads versions {list(READ_VERSIONS)} "
             "(regenerate the store, or convert it)"
+        )
+    if ver != FORMAT_VERSION:
+        if mode != "r":
+            raise ValueError(
+                f"{p} has dataset format_version {ver!r} (no integrity manifests); this distnav writes version "
+                f"{FORMAT_VERSION} and does not resume or change it: regenerate it into a new --out"
+            )
+        warnings.warn(
+            f"store {p} is dataset format version {ver} and has no integrity manifests: its shards are checked for "
+            "presence only (maps and ground truth), not sizes or checksums; regenerate it for the full checks",
+            StoreIntegrityWarning, stacklevel=2,
         )
     a = root.attrs
     check_spec(a.get("spec"), p, fields={dotted: a[key] for key, dotted in _SPEC_ATTRS.items() if key in a})
@@ -143,30 +189,126 @@ def layout_of(root: zarr.Group) -> StoreLayout:
     return StoreLayout(int(a["num_shards"]), int(a["samples_per_shard"]), int(a["local_size_cells"]), float(a["cell_size_m"]))
 
 
-def complete_shards(root: zarr.Group) -> np.ndarray:
-    """Indices of the shards that are fully written."""
-    return np.nonzero(root["complete"][:])[0]
+def complete_shards(root: zarr.Group, *, checksums: bool = False) -> np.ndarray:
+    """Indices of the shards that are flagged complete and whose objects are all there with
+    their recorded sizes (and CRC-32s, with `checksums`: integrity.check_store); the damaged
+    ones are logged, and count as not complete, so that a resumed run rewrites them."""
+    check = check_store(root, checksums=checksums)
+    if check.damaged:
+        _LOG.warning("store %s: %d damaged shard(s) count as not complete:\n  %s", check.store, len(check.damaged),
+                     "\n  ".join(check.lines()))
+    return np.asarray(check.intact, dtype=np.int64)
+
+
+def _stored_gt(gt: zarr.Group, name: str) -> tuple[zarr.Array | None, np.ndarray | None]:
+    """The stored GT array of a house and its values (None where missing or unreadable)."""
+    try:
+        arr = gt[name]
+    except Exception:  # no such array, or its metadata is unreadable
+        return None, None
+    try:
+        return arr, arr[...]
+    except Exception:  # a chunk that does not decode: rewritten in place
+        return arr, None
+
+
+def _gt_holders(root: zarr.Group, house: int) -> list[int]:
+    """The flagged shards whose manifest records this house's ground truth exactly as it is
+    stored now (the shards a rewrite of that ground truth would change)."""
+    idx, out = ShardIndex(root), []
+    for s in np.nonzero(idx.flags()[0])[0] if idx.version >= 2 else []:
+        with contextlib.suppress(StoreIntegrityError):
+            if idx.manifest(int(s)).house == int(house) and not idx.gt_problems(house, int(s)):
+                out.append(int(s))
+    return out
 
 
 def write_house_gt(root: zarr.Group, seed: int, distance_m: np.ndarray, origin_xy_m, cell_size_m: float) -> None:
+    """Write a house's GT, then read it back. An existing GT is never deleted: equal, it is
+    left as it is; of the same shape and dtype, it is written in place; one that an intact
+    complete shard records and that differs from `distance_m` is refused."""
     name = str(int(seed))
-    arr = root["gt"].create_array(
-        name, shape=distance_m.shape, chunks=distance_m.shape, dtype="float16", compressors=_ZSTD,
-        fill_value=np.inf, overwrite=True,
-    )
-    arr[...] = distance_m.astype(np.float16)
-    arr.attrs.update({"origin_xy_m": [float(v) for v in origin_xy_m], "cell_size_m": float(cell_size_m)})
+    data = np.asarray(distance_m).astype(np.float16)
+    attrs = {"origin_xy_m": [float(v) for v in origin_xy_m], "cell_size_m": float(cell_size_m)}
+    arr, stored = _stored_gt(root["gt"], name)
+    if arr is not None and stored is not None and stored.shape == data.shape and np.array_equal(stored, data, equal_nan=True) \
+            and dict(arr.attrs) == attrs:
+        return  # already written (a second writer, or a resumed shard of this house)
+    if arr is not None:
+        holders = _gt_holders(root, int(seed))
+        if holders:
+            raise StoreIntegrityError(
+                f"store {store_name(root)}: gt/{name} differs from the one complete shard(s) {holders} record "
+                f"(stored shape {arr.shape}, new {data.shape}): it is not overwritten; the store was made with "
+                "another procedure or config (use a new --out)", store_name(root))
+    if arr is None or arr.shape != data.shape or arr.dtype != np.float16:
+        # no GT yet, or an unreadable / other-shaped one that no complete shard holds
+        try:
+            arr = root["gt"].create_array(name, shape=data.shape, chunks=data.shape, dtype="float16", compressors=_ZSTD,
+                                          fill_value=np.inf, overwrite=arr is not None)
+        except zarr.errors.ContainsArrayError:  # created by another writer since
+            arr = root["gt"][name]
+    arr[...] = data
+    if dict(arr.attrs) != attrs:
+        arr.attrs.update(attrs)
+    with named_read(ShardIndex(root), f"gt/{name}", None, int(seed)):
+        back = root["gt"][name][...]
+    if not np.array_equal(back, data, equal_nan=True):
+        raise StoreIntegrityError(f"store {store_name(root)}: gt/{name} reads back other values than were written", store_name(root))
+
+
+def seal_shard(root: zarr.Group, shard: int, samples: dict[str, np.ndarray], arrays: dict[str, zarr.Array] | None = None
+               ) -> ShardManifest:
+    """Record a written shard's manifest from its stored objects (an array that holds data
+    other than its fill value must have one; `arrays`: the per-sample arrays, opened
+    already), write it, then check the objects against the manifest read back (sizes and
+    CRC-32s); the caller sets the flag after. (write_house_gt has read the GT back.)"""
+    arrays = arrays or {name: root[name] for name in SAMPLE_ARRAYS}
+    idx = ShardIndex(root)
+    house = int(samples["house"][0])
+    man = record_shard(root, shard, house, arrays)
+    for name, recs in man.objects.items():
+        data = samples.get(name)
+        lost = np.any(np.asarray(data) != arrays[name].fill_value) if data is not None else name.startswith("gt/")
+        if lost and all(r.bytes is None for r in recs):
+            idx.fail(shard, name, f"was written but no object of it is stored ({', '.join(r.key for r in recs)})", house)
+    write_manifest(root, man)
+    if problems := idx.object_problems(man, man.records, checksums=True):
+        idx.fail(shard, problems[0].array, f"changed while it was recorded: {problems[0].text}", house)
+    return man
+
+
+def _flagged(root: zarr.Group, shard: int) -> bool:
+    try:
+        return bool(root["complete"][shard])
+    except Exception:  # a flag chunk that does not decode: rewritten below
+        return False
 
 
 def write_shard(root: zarr.Group, shard: int, samples: dict[str, np.ndarray]) -> None:
-    """Write the arrays of one shard (each with samples_per_shard rows), then mark it complete."""
+    """Write the arrays of one shard (each with samples_per_shard rows, one house, whose GT
+    write_house_gt wrote), read them back, record the shard's manifest, then flag it
+    complete. A shard flagged complete is left as it is if it is intact and holds these
+    samples; otherwise (a damaged shard being regenerated) it is unflagged first."""
     s = int(root.attrs["samples_per_shard"])
     lo, hi = shard * s, (shard + 1) * s
-    for name in ("maps", "window_rc", "agent_rc", "pose", "house", "episode", "step"):
-        data = samples[name]
-        if len(data) != s:
-            raise ValueError(f"shard {shard}: {name} has {len(data)} rows, the store takes {s} per shard")
-        root[name][lo:hi] = data
+    for name in SAMPLE_ARRAYS:
+        if len(samples[name]) != s:
+            raise ValueError(f"store {store_name(root)}: shard {shard}: {name} has {len(samples[name])} rows, the store takes {s} per shard")
+    houses = np.unique(samples["house"])
+    if len(houses) != 1:
+        raise ValueError(f"store {store_name(root)}: shard {shard} holds houses {houses.tolist()}, a shard holds one")
+    if str(int(houses[0])) not in root["gt"]:
+        raise ValueError(f"store {store_name(root)}: shard {shard}: write the GT of house {int(houses[0])} (write_house_gt) first")
+    arrays = {name: root[name] for name in SAMPLE_ARRAYS}
+    if _flagged(root, shard):
+        if not ShardIndex(root).shard_problems(shard, checksums=True) and all(
+                np.array_equal(a[lo:hi], np.asarray(samples[n]).astype(a.dtype)) for n, a in arrays.items()):
+            return
+    root["complete"][shard] = False  # (a flag left by a damaged or undecodable shard: removed before the rewrite)
+    for name, arr in arrays.items():
+        arr[lo:hi] = samples[name]
+    seal_shard(root, shard, samples, arrays)
     root["complete"][shard] = True
 
 
@@ -194,23 +336,35 @@ def crop_gt(gt: np.ndarray, window_rc, size: int) -> np.ndarray:
 
 
 class HouseGTCache:
-    """Reads each house's GT once and crops sample windows from it."""
+    """Reads each house's GT once and crops sample windows from it. A load checks the GT's
+    objects first (size and CRC-32 against the manifest of `shard`, the shard being read;
+    presence alone without one), so a missing chunk never reads as +inf; `check=False`
+    (for the loader benchmark) skips that."""
 
-    def __init__(self, root: zarr.Group, max_houses: int = 64):
+    def __init__(self, root: zarr.Group, max_houses: int = 64, *, index: ShardIndex | None = None, check: bool = True):
         self.root = root
         self.max_houses = max_houses
+        self.index = index or ShardIndex(root)
+        self.check = check
         self._cache: dict[int, np.ndarray] = {}
 
-    def house(self, seed: int) -> np.ndarray:
+    def house(self, seed: int, shard: int | None = None) -> np.ndarray:
         seed = int(seed)
         if seed not in self._cache:
+            if self.check:
+                problems = self.index.gt_problems(seed, shard)
+                if problems:
+                    raise StoreIntegrityError(f"store {self.index.name}: " + "; ".join(map(str, problems)) + f" ({HINT})",
+                                              self.index.name, {p.shard: [p] for p in problems if p.shard is not None})
+            with named_read(self.index, f"gt/{seed}", shard, seed):
+                gt = self.root["gt"][str(seed)][...].astype(np.float32)
             if len(self._cache) >= self.max_houses:
                 self._cache.pop(next(iter(self._cache)))
-            self._cache[seed] = self.root["gt"][str(seed)][...].astype(np.float32)
+            self._cache[seed] = gt
         return self._cache[seed]
 
-    def local_gt(self, seed: int, window_rc) -> np.ndarray:
-        return crop_gt(self.house(seed), window_rc, int(self.root.attrs["local_size_cells"]))
+    def local_gt(self, seed: int, window_rc, shard: int | None = None) -> np.ndarray:
+        return crop_gt(self.house(seed, shard), window_rc, int(self.root.attrs["local_size_cells"]))
 
 
 def check_config_matches(root: zarr.Group, config: dict) -> None:

@@ -126,6 +126,18 @@ class SemanticMapper:
         r, c = self.grid.cell_index(np.array([pose.x_m, pose.y_m]))
         return int(r), int(c)
 
+    @property
+    def global_extent_m(self) -> tuple[float, float, float, float]:
+        """(x_min, x_max, y_min, y_max) of the global map in world metres (set by reset)."""
+        (ox, oy), (rows, cols), c = self.grid.origin_xy_m, self.grid.shape, self.config.cell_size_m
+        return ox, ox + cols * c, oy, oy + rows * c
+
+    def in_global_map(self, pose: Pose) -> bool:
+        """Whether the agent's cell at `pose` lies inside the global map."""
+        col, row = self.grid.to_cell(np.array([pose.x_m, pose.y_m]))  # floats: no int overflow far away
+        rows, cols = self.grid.shape
+        return bool(0 <= row < rows and 0 <= col < cols)
+
     def agent_rc(self, pose: Pose) -> tuple[float, float]:
         """Continuous (row, col) of the agent in the global map (cell centres at +0.5)."""
         cr = self.grid.to_cell(np.array([pose.x_m, pose.y_m]))

@@ -3,6 +3,14 @@ data pipeline alone, inference latency and peak memory, on this machine's CPU (a
 when there is one); the plain UNet and, for width 16, the one with context blocks.
 
     distnav bench train [--store data/datasets/default] [--steps 6] [--batch 8]    # = python -m model.train.bench_train
+
+The data-pipeline figure is measured with and without the store's integrity checks of each
+shard read (presence and size of its objects against its manifest, its house checked
+against the manifest, its house's GT CRC-32 on load: datagen/dataset/integrity.py), best of
+`--repeats` alternating runs each; `data_pipeline_integrity_overhead_fraction` is the
+checks timed on their own over a shard's read without them, in CPU seconds of the process
+(the pipeline rates are wall-clock, noisy on a shared machine). The check of every shard before training (`list_shards`) is timed
+on its own.
 """
 
 from __future__ import annotations
@@ -69,11 +77,11 @@ def infer_ms(device: str, width: int, precision: str, context: tuple[int, ...] =
     return 1000 * (time.perf_counter() - t0) / 10
 
 
-def pipeline_speed(store: Path, samples: int = 200) -> float:
+def pipeline_speed(store: Path, samples: int = 200, check_integrity: bool = True) -> float:
     from model.train.dataset import ShardSamples, list_shards
 
     keys, _ = list_shards([str(store)])
-    ds = ShardSamples([str(store)], keys, shuffle=True, augment=True)
+    ds = ShardSamples([str(store)], keys, shuffle=True, augment=True, check_integrity=check_integrity)
     t0 = time.perf_counter()
     n = 0
     for _ in ds:
@@ -83,11 +91,51 @@ def pipeline_speed(store: Path, samples: int = 200) -> float:
     return n / (time.perf_counter() - t0)
 
 
+def pipeline_integrity(store: Path, repeats: int = 3, samples: int = 200) -> dict[str, float]:
+    """The integrity checks' cost in the data pipeline: its samples/s with and without them
+    (best of `repeats` alternating runs; noisy on a shared machine), and, timed on their own,
+    the checks of each shard read (a fresh index per pass: the manifest read, the objects'
+    sizes, the house's GT CRC-32) against the read of a shard without them (its GT loaded);
+    and the seconds of the check of every shard before training (`list_shards`)."""
+    from datagen.dataset.integrity import ShardIndex
+    from datagen.dataset.store import open_store
+    from model.train.dataset import ShardSamples, list_shards
+
+    best = {True: 0.0, False: 0.0}
+    for _ in range(max(1, repeats)):
+        for check in (True, False):
+            best[check] = max(best[check], pipeline_speed(store, samples, check))
+    t0 = time.perf_counter()
+    keys, _ = list_shards([str(store)])
+    listing_s = time.perf_counter() - t0
+    root, check_s, read_s = open_store(store), [], []
+    for _ in range(max(1, repeats)):  # CPU seconds of this process: what other processes do does not count
+        idx, t0 = ShardIndex(root, str(store)), time.process_time()
+        for _, sh in keys:
+            man = idx.require_intact(sh)
+            assert not idx.gt_problems(man.house, sh)
+        check_s.append((time.process_time() - t0) / len(keys))
+        ds, t0 = ShardSamples([str(store)], keys, shuffle=False, check_integrity=False), time.process_time()
+        for key in keys:
+            ds.read_shard(key)
+        read_s.append((time.process_time() - t0) / len(keys))
+    return {
+        "data_pipeline_samples_per_s_1_process": round(best[True], 1),
+        "data_pipeline_samples_per_s_without_integrity_checks": round(best[False], 1),
+        "integrity_check_cpu_ms_per_shard_read": round(1000 * min(check_s), 3),
+        "shard_read_cpu_ms_without_integrity_checks": round(1000 * min(read_s), 1),
+        "data_pipeline_integrity_overhead_fraction": round(min(check_s) / min(read_s), 5),
+        "integrity_list_shards_s": round(listing_s, 4),
+        "integrity_list_shards_count": len(keys),
+    }
+
+
 def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     ap = stage_parser(__doc__, prog)
     ap.add_argument("--store", type=str, default="data/datasets/default", help="a store for the data-pipeline figure (skipped if absent)")
     ap.add_argument("--steps", type=int, default=6, help="timed optimizer steps per setting (after one warm-up step)")
     ap.add_argument("--batch", type=int, default=8, help="samples per step")
+    ap.add_argument("--repeats", type=int, default=3, help="alternating data-pipeline runs with and without the integrity checks")
     ap.add_argument("--out", type=str, default="data/bench/train", help="folder of results.json and config.yaml")
     args = ap.parse_args(argv)
     devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
@@ -105,7 +153,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
             res[f"{dev}_w16{tag}_infer_ms_fp32"] = round(infer_ms(dev, 16, "fp32", ctx), 1)
             res[f"{dev}_w16{tag}_infer_ms_bf16"] = round(infer_ms(dev, 16, "bf16", ctx), 1)
     if Path(args.store).exists():
-        res["data_pipeline_samples_per_s_1_process"] = round(pipeline_speed(Path(args.store)), 1)
+        res.update(pipeline_integrity(Path(args.store), args.repeats))
     res["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
     print(json.dumps(res, indent=2))
     save_results(ap, args, args.out, res)

@@ -1,8 +1,13 @@
 """LightningDataModule over one or more dataset stores (local paths or any URL Zarr opens).
 
-`prepare_data` validates every store (format, version, at least one complete shard) and
-sets no state; `setup` lists the complete shards in every process and splits them into
-train and validation by house (seeded), so that no house is in both.
+`prepare_data` validates every store (format, version, at least one complete shard, and
+the integrity of every complete shard: its objects present with the sizes its manifest
+records) and sets no state; `setup` lists the complete shards in every process (the same
+check, every CRC-32 too with `verify_checksums`) and splits them into train and
+validation by house (seeded), so that no house is in both. A damaged shard stops both
+with a StoreIntegrityError naming each damaged shard (store, shard, house, array) before
+training starts; `skip_damaged_shards: true` leaves those shards out instead, with a
+logged warning that lists them.
 """
 
 from __future__ import annotations
@@ -10,7 +15,8 @@ from __future__ import annotations
 import lightning as L
 from torch.utils.data import DataLoader
 
-from datagen.dataset.store import complete_shards, open_store
+from datagen.dataset.integrity import check_store, damage_error
+from datagen.dataset.store import open_store
 from datagen.spec import SPEC
 from model.train.dataset import ShardSamples, list_shards, split_by_house
 
@@ -28,6 +34,8 @@ class DistanceDataModule(L.LightningDataModule):
         shards_in_buffer: int = 2,
         pin_memory: bool = True,
         shuffle_seed: int | None = None,
+        skip_damaged_shards: bool = False,
+        verify_checksums: bool = False,
     ):
         super().__init__()
         if not stores:
@@ -39,14 +47,23 @@ class DistanceDataModule(L.LightningDataModule):
         self.val_set: ShardSamples | None = None
 
     def prepare_data(self) -> None:
+        checks = []
         for path in self.hparams.stores:
-            root = open_store(path)
-            if len(complete_shards(root)) == 0:
+            check = check_store(open_store(path), name=str(path))
+            if not check.flagged:
                 raise ValueError(f"store {path} has no complete shard (is `make data` still running?)")
+            checks.append(check)
+        damaged = [c for c in checks if c.damaged]
+        if damaged and not self.hparams.skip_damaged_shards:
+            raise damage_error(damaged)
+        for c in damaged:
+            if not c.intact:
+                raise ValueError(f"store {c.store} has no intact complete shard left to train on (skip_damaged_shards): "
+                                 f"{c.error()}")
 
     def setup(self, stage: str | None = None) -> None:
         hp = self.hparams
-        keys, house = list_shards(hp.stores)
+        keys, house = list_shards(hp.stores, skip_damaged=hp.skip_damaged_shards, checksums=hp.verify_checksums)
         train, val = split_by_house(keys, house, hp.val_fraction, hp.seed)
         if not train:
             raise ValueError(f"no training shards in {hp.stores} after holding out {hp.val_fraction:.0%} of the houses")

@@ -12,34 +12,52 @@ A sample is a dict of:
     mask      (H, W) bool        B_exp: cells within frontier_radius_m of the frontier
 Labels (bins for any partition, or clipped metres) are made from `distance` in the step.
 Optional augmentation: the same random 90-degree rotation and flip for map, label, mask.
+
+Integrity (datagen/dataset/integrity.py): `list_shards` checks every complete shard against
+its manifest (objects present with their sizes; every CRC-32 with `checksums`) and refuses a
+store with a damaged shard, naming each, or with `skip_damaged` leaves them out and logs a
+warning that lists them. `read_shard` checks the shard's objects again before reading it,
+that its samples are of the manifest's house, and its house's GT checksum when it loads it;
+a decode error is re-raised naming store, shard, house and array.
 """
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 
 import numpy as np
 import torch
 from torch.utils.data import IterableDataset, get_worker_info
 
+from datagen.dataset.integrity import ShardIndex, check_store, damage_error, named_read
 from datagen.dataset.store import HouseGTCache, layout_of, open_store, unpack_maps
 from datagen.explore.frontier import near_frontier_mask
 from datagen.spec import SPEC
 
 ShardKey = tuple[int, int]  # (store index, shard index)
+_LOG = logging.getLogger(__name__)
 
 
-def list_shards(stores: Sequence[str]) -> tuple[list[ShardKey], dict[ShardKey, tuple[int, int]]]:
-    """Complete shards of every store, and the house (store, key) of each shard."""
-    keys, house = [], {}
+def list_shards(stores: Sequence[str], *, skip_damaged: bool = False, checksums: bool = False
+                ) -> tuple[list[ShardKey], dict[ShardKey, tuple[int, int]]]:
+    """Complete shards of every store, and the house (store, key) of each shard. A damaged
+    shard (integrity.check_store: sizes, or every checksum) is a StoreIntegrityError naming
+    every damaged shard of every store, or with `skip_damaged` left out with a warning."""
+    keys, house, checks = [], {}, []
     for si, path in enumerate(stores):
         root = open_store(path)
-        s = layout_of(root).samples_per_shard
-        done = np.nonzero(root["complete"][...])[0]
-        houses = root["house"][...]
-        for sh in done:
+        check = check_store(root, checksums=checksums, name=str(path))
+        for sh in check.intact:  # the house: the manifest's (format version 1: the first sample's)
             keys.append((si, int(sh)))
-            house[(si, int(sh))] = (si, int(houses[sh * s]))
+            house[(si, int(sh))] = (si, int(check.houses[sh]))
+        if check.damaged:
+            checks.append(check)
+    if checks and not skip_damaged:
+        raise damage_error(checks)
+    for c in checks:
+        _LOG.warning("store %s: skipping %d damaged shard(s) (skip_damaged_shards):\n  %s", c.store, len(c.damaged),
+                     "\n  ".join(c.lines()))
     return keys, house
 
 
@@ -68,8 +86,10 @@ class ShardSamples(IterableDataset):
     def __init__(
         self, stores: Sequence[str], shards: Sequence[ShardKey], frontier_radius_m: float = SPEC.map.frontier_radius_m,
         shuffle: bool = True, augment: bool = False, seed: int = 0, shards_in_buffer: int = 2,
-        equal_ranks: bool = True,
+        equal_ranks: bool = True, check_integrity: bool = True,
     ):
+        """`check_integrity=False` skips the manifest checks of read_shard (only to measure
+        their cost: bench_train); decode errors are named either way."""
         super().__init__()
         self.stores = list(stores)
         self.shards = list(shards)
@@ -77,9 +97,11 @@ class ShardSamples(IterableDataset):
         self.shuffle, self.augment, self.seed = shuffle, augment, seed
         self.shards_in_buffer = max(1, shards_in_buffer)
         self.equal_ranks = equal_ranks
+        self.check_integrity = check_integrity
         self.epoch = 0  # advanced by each __iter__ (workers must be persistent)
         self._roots: dict[int, object] = {}
         self._gt: dict[int, HouseGTCache] = {}
+        self._index: dict[int, ShardIndex] = {}
         layouts = [layout_of(open_store(p)) for p in self.stores]  # one open per store
         self.samples_per_shard = [lay.samples_per_shard for lay in layouts]
         self.cell_size_m = [lay.cell_size_m for lay in layouts]
@@ -110,25 +132,32 @@ class ShardSamples(IterableDataset):
 
     def _root(self, si: int):
         if si not in self._roots:
-            self._roots[si] = open_store(self.stores[si])
-            self._gt[si] = HouseGTCache(self._roots[si], max_houses=8)
+            self._roots[si] = root = open_store(self.stores[si])
+            self._index[si] = ShardIndex(root, self.stores[si])
+            self._gt[si] = HouseGTCache(root, max_houses=8, index=self._index[si], check=self.check_integrity)
         return self._roots[si]
 
     def read_shard(self, key: ShardKey) -> list[dict[str, np.ndarray]]:
         si, sh = key
         root = self._root(si)
+        idx = self._index[si]
         s = self.samples_per_shard[si]
         lo, hi = sh * s, (sh + 1) * s
-        try:
+        man = idx.require_intact(sh) if self.check_integrity else None
+        house = man.house if man is not None else None
+        with named_read(idx, "maps", sh, house):
             packed = root["maps"][lo:hi]
-            houses, windows = root["house"][lo:hi], root["window_rc"][lo:hi]
-        except Exception as e:  # a torn or corrupt shard object
-            raise RuntimeError(f"store {self.stores[si]}: shard {sh} (samples {lo}..{hi - 1}) cannot be read: {e}") from e
+        with named_read(idx, "house", sh, house):
+            houses = root["house"][lo:hi]
+        with named_read(idx, "window_rc", sh, house):
+            windows = root["window_rc"][lo:hi]
+        if man is not None and (houses != man.house).any():
+            idx.fail(sh, "house", f"holds houses {sorted(set(houses.tolist()))}, the manifest records house {man.house}", man.house)
         n = int(root.attrs["local_size_cells"])
         maps = unpack_maps(packed, n)
         out = []
         for m, h, w in zip(maps, houses, windows):
-            dist = self._gt[si].local_gt(int(h), w)
+            dist = self._gt[si].local_gt(int(h), w, shard=sh)
             mask = near_frontier_mask(m[1], m[0], self.frontier_radius_m, self.cell_size_m[si])
             out.append({"map": m.astype(np.uint8), "distance": dist.astype(np.float16), "mask": mask})
         return out

@@ -6,13 +6,15 @@ export, with its validation metrics measured afresh on the run's own validation 
 
 `distnav train` exports at the end of fit by itself; this is for any other checkpoint. The
 data settings (stores, split seed, validation fraction) come from the checkpoint's saved
-data-module hyperparameters, so the validation houses are the run's.
+data-module hyperparameters, so the validation houses are the run's. The checkpoint is read
+weights-only (model.train.module.load_checkpoint): one that pickles code is refused.
 """
 
 from __future__ import annotations
 
 import inspect
 import json
+import pickle
 import platform
 from pathlib import Path
 
@@ -21,16 +23,22 @@ import torch
 
 from datagen.stage_cli import invocation, stage_parser
 from model.train.datamodule import DistanceDataModule
-from model.train.module import DistanceModel
+from model.train.module import CHECKPOINT_SAFE_GLOBALS, DistanceModel, UnsafeCheckpointError, load_checkpoint
 
 
 def export_checkpoint(ckpt: Path, out: Path, limit_val_batches: int = 60, precision: str = "bf16-mixed") -> Path:
     if not ckpt.is_file():
         raise FileNotFoundError(f"checkpoint {ckpt} does not exist")
-    raw = torch.load(ckpt, map_location="cpu", weights_only=False)
-    if "datamodule_hyper_parameters" not in raw:
+    raw = load_checkpoint(ckpt)  # weights-only: a checkpoint that pickles code is refused, not run
+    if not isinstance(raw.get("datamodule_hyper_parameters"), dict):
         raise ValueError(f"checkpoint {ckpt} has no saved data-module hyperparameters: not a distnav training checkpoint")
-    model = DistanceModel.load_from_checkpoint(ckpt, map_location="cpu")  # init_from is not read again
+    try:  # weights-only again (init_from is not read again)
+        with torch.serialization.safe_globals(CHECKPOINT_SAFE_GLOBALS):
+            model = DistanceModel.load_from_checkpoint(ckpt, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as e:  # the file changed since load_checkpoint read it
+        raise UnsafeCheckpointError(f"checkpoint {ckpt}: refused by the weights-only load ({str(e)[:300]})") from e
+    except (KeyError, TypeError, ValueError, RuntimeError) as e:  # hyperparameters or weights of another DistanceModel
+        raise ValueError(f"checkpoint {ckpt}: not a checkpoint of this distnav's DistanceModel ({type(e).__name__}: {e})") from e
     known = set(inspect.signature(DistanceDataModule.__init__).parameters) - {"self"}
     dm_hp = {k: v for k, v in raw["datamodule_hyper_parameters"].items() if k in known}
     dm = DistanceDataModule(**{**dm_hp, "num_workers": min(int(dm_hp.get("num_workers", 0)), 2)})

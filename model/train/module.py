@@ -10,6 +10,7 @@ metrics after binning its prediction with the default partition.
 from __future__ import annotations
 
 import math
+import pathlib
 from pathlib import Path
 
 import lightning as L
@@ -47,6 +48,43 @@ def lr_factor(step: int, schedule: str, warmup_steps: int, total_steps: int, min
     return min_fraction + (1.0 - min_fraction) * 0.5 * (1.0 + math.cos(math.pi * t))
 
 
+# What a distnav training checkpoint pickles beyond tensors and plain containers (dict,
+# list, tuple, OrderedDict, str, numbers, None), which torch's weights-only load reads by
+# itself: nothing, in the checkpoints of a LightningCLI run (default.yaml's callbacks,
+# bf16-mixed and 32-true, checked with torch.serialization.get_unsafe_globals_in_checkpoint);
+# a data module made in Python with pathlib stores pickles its paths.
+CHECKPOINT_SAFE_GLOBALS = [pathlib.PosixPath, pathlib.PurePosixPath]
+
+
+class UnsafeCheckpointError(ValueError):
+    """A checkpoint that pickles other objects than tensors and plain values: code that a
+    full unpickling would run. It is refused, never unpickled."""
+
+
+def load_checkpoint(path: Path, what: str = "checkpoint", expected: str = "a readable checkpoint") -> dict:
+    """A training checkpoint, read with torch.load(weights_only=True) (and the
+    CHECKPOINT_SAFE_GLOBALS): one that pickles anything else is an UnsafeCheckpointError,
+    an unreadable one a ValueError, each naming `what` and the path."""
+    try:
+        with torch.serialization.safe_globals(CHECKPOINT_SAFE_GLOBALS):
+            ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:
+        try:
+            with torch.serialization.safe_globals(CHECKPOINT_SAFE_GLOBALS):
+                unsafe = torch.serialization.get_unsafe_globals_in_checkpoint(path)
+        except Exception:  # not a zip checkpoint at all
+            unsafe = []
+        if unsafe:
+            raise UnsafeCheckpointError(
+                f"{what} {path}: refused, it pickles {unsafe}, which a weights-only load does not run "
+                "(a distnav training checkpoint holds tensors and plain values only)"
+            ) from e
+        raise ValueError(f"{what} {path}: not {expected} ({type(e).__name__}: {str(e)[:300]})") from e
+    if not isinstance(ckpt, dict):
+        raise ValueError(f"{what} {path}: not {expected} (it holds a {type(ckpt).__name__}, not a dict)")
+    return ckpt
+
+
 def _read_source(path: Path) -> tuple[dict[str, torch.Tensor], tuple[float, ...] | None]:
     """The network weights of an export folder (read by model.export.load_export) or of a
     Lightning checkpoint of this module, and the distance partition they were trained for
@@ -60,15 +98,14 @@ def _read_source(path: Path) -> tuple[dict[str, torch.Tensor], tuple[float, ...]
         return net.state_dict(), cfg.partition_m
     if not path.is_file():
         raise FileNotFoundError(f"init_from {path}: no such export folder or checkpoint")
-    # a checkpoint this module wrote (hyperparameters included, hence not weights_only)
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as e:  # not a torch file at all
-        raise ValueError(f"init_from {path}: not an export folder or a readable checkpoint ({type(e).__name__}: {e})") from e
-    state = ckpt.get("state_dict") if isinstance(ckpt, dict) else None
+    # a checkpoint this module wrote: tensors and plain hyperparameters, no pickled code
+    ckpt = load_checkpoint(path, "init_from", "an export folder or a readable checkpoint")
+    state = ckpt.get("state_dict")
     if not isinstance(state, dict) or not any(k.startswith("net.") for k in state):
         raise ValueError(f"init_from {path}: not a checkpoint of model.train.module.DistanceModel (no net.* weights)")
-    hp = ckpt.get("hyper_parameters", {})
+    hp = ckpt.get("hyper_parameters") or {}
+    if not isinstance(hp, dict):
+        raise ValueError(f"init_from {path}: its hyper_parameters are a {type(hp).__name__}, not a dict")
     partition = None if hp.get("regression") else validate_partition(hp.get("partition_m", DEFAULT_PARTITION_M))
     return {k[4:]: v for k, v in state.items() if k.startswith("net.")}, partition
 

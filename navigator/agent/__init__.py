@@ -1,6 +1,7 @@
 """The agent: it sees observations and an export, never the world's ground truth.
 
-Observation parsing (`observation`), where the distance map comes from (`distance`: an
+Observation parsing and checks (`observation`), whether an export fits the navigator's
+maps and camera (`compat`), where the distance map comes from (`distance`: an
 export), the door classifier protocol (`doors`), PP / CF / DEF goal selection
 (`strategies`), the goal object's votes and trust (`targets`), the stall fallback
 (`stall`), the Navigator's validated configuration (`config`), the Navigator (`navigator`:

@@ -12,6 +12,7 @@ from datagen.explore.mapper import MapperConfig
 from datagen.explore.planner import PlannerConfig
 from datagen.spec import SPEC
 from navigator.agent.distance import BIN_VALUES
+from navigator.agent.observation import ObservationConfig
 from navigator.agent.stall import StallConfig
 
 NAV_STRATEGIES = ("pp", "cf", "def", "oracle", "random", "frontier")
@@ -86,6 +87,8 @@ class NavigatorConfig:
     random: RandomExpConfig = field(default_factory=RandomExpConfig)
     frontier: FrontierExpConfig = field(default_factory=FrontierExpConfig)
     stall: StallConfig = field(default_factory=StallConfig)  # a baseline when exploring stalls (navigator/agent/stall.py)
+    # What act() accepts as a depth frame (navigator/agent/observation.py)
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
 
     def __post_init__(self) -> None:
         if self.strategy not in NAV_STRATEGIES:
@@ -106,3 +109,11 @@ class NavigatorConfig:
             raise ValueError("door_sector_deg must be in (0, 360] and door_threshold in [0, 1]")
         if min(self.frontier_radius_m, self.goal_keep_margin_m, self.goal_done_radius_m, self.collision_min_move_m, self.support_reach_m, self.goal_tie_m, self.blocked_stop_radius_m) < 0:
             raise ValueError("radii, margins and collision_min_move_m must be >= 0")
+        if not isinstance(self.observation, ObservationConfig):
+            raise ValueError(f"observation must be an ObservationConfig, got {type(self.observation).__name__}")
+        if self.observation.median_limit_m <= self.mapper.camera.max_depth_m:
+            # a frame of returns at the camera's range would be refused as millimetres
+            raise ValueError(
+                f"observation.median_limit_m {self.observation.median_limit_m} must exceed the camera's "
+                f"max_depth_m {self.mapper.camera.max_depth_m}"
+            )

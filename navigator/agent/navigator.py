@@ -29,12 +29,11 @@ and the FMM planner acts. Strategies: "pp", "cf", "def" (with a door classifier,
 "oracle" (CF on the ground-truth distance: give an OracleDistance), and the baselines
 "random" (RandomExp) and "frontier" (FrontierExp), which go for the target the same way.
 
-An observation is any object with `depth_m` (H, W) float metres (0 = no return),
-`semantic` (H, W) integer labels (-1 = none, 0..14 the categories) or (15, H, W) bool
-masks, `rgb` (H, W, 3) uint8 or None, and `pose` (x_m, y_m, heading_deg) in any fixed
-frame (odometry integrated from the start will do; the map is aligned with that frame's
-axes). Collisions are inferred: a MOVE_FORWARD that moved less than
-`collision_min_move_m`.
+An observation (navigator/agent/observation.py, checked there) is an object or Mapping
+with `depth_m` (H, W) float metres (0 = no return), `semantic` labels or masks, `rgb` or
+None, and `pose` (x_m, y_m, heading_deg) in any fixed frame (odometry integrated from the
+start will do; the map is aligned with its axes) that stays inside the global map.
+Collisions are inferred: a MOVE_FORWARD that moved less than `collision_min_move_m`.
 """
 
 from __future__ import annotations
@@ -53,10 +52,11 @@ from datagen.explore.planner import FMMPlanner
 from datagen.spec import MOVE_FORWARD, STOP, TURN_LEFT
 from datagen.world.camera import Pose
 from datagen.world.categories import NUM_SEMANTIC, TARGET_CATEGORIES, target_index
+from navigator.agent.compat import check_export_fits
 from navigator.agent.config import NavigatorConfig
 from navigator.agent.distance import DistanceSource, ModelDistance, Prediction, smooth_value
 from navigator.agent.doors import DoorClassifier
-from navigator.agent.observation import parse_observation
+from navigator.agent.observation import check_pose_in_map, parse_observation
 from navigator.agent.record import StageClock, StepRecord, read_only
 from navigator.agent.stall import StallMonitor
 from navigator.agent.strategies import select_goal
@@ -96,13 +96,7 @@ class Navigator:
         if strategy is not None and strategy != cfg.strategy:
             cfg = replace(cfg, strategy=strategy)
         src = ModelDistance.from_export(folder, device=device, bf16=bf16, bin_value=cfg.bin_value)
-        ex = src.config
-        m = cfg.mapper
-        if not math.isclose(ex.cell_size_m, m.cell_size_m) or ex.local_size_cells != m.local_size_cells:
-            raise ValueError(
-                f"export {folder}: map of {ex.local_size_cells} cells of {ex.cell_size_m} m, the navigator's mapper "
-                f"{m.local_size_cells} of {m.cell_size_m} m"
-            )
+        check_export_fits(src.config, cfg.mapper, folder)  # map and camera as the navigator's
         return cls(cfg, src, door_classifier)
 
     # -- episode --------------------------------------------------------------------------
@@ -150,7 +144,9 @@ class Navigator:
         if self.goal_category is None:
             raise RuntimeError("call reset(goal_category) before act()")
         cfg = self.config
-        depth, labels, rgb, pose = parse_observation(obs, cfg.mapper.camera)
+        depth, labels, rgb, pose = parse_observation(obs, cfg.mapper.camera, cfg.observation)
+        if self._last_pose is not None:  # the first pose centres the map
+            check_pose_in_map(pose, self.mapper)  # before anything is updated
         self._bumped = False
         if self._last_pose is None:
             self._start(pose)

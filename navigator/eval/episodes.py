@@ -11,8 +11,18 @@ Findable: the object reaches at least `min_band_overlap_m` (0.1 m) into the mapp
 semantic band (0.25 m to camera height + 0.01 m, DESIGN.md): a SemExp-style map never
 records the plants on a 0.9 m kitchen counter or a tv hung above 0.89 m, so no method can
 know it has found them. They still count for success (stopping by one is a success), but
-an episode needs a findable instance, and l is measured to the nearest findable one. Goals cycle through the six categories over the suite (the next one present
-in the house), so every column of table II gets episodes.
+an episode needs a findable instance, and l is measured to the nearest findable one.
+
+Goals cycle through the six categories (the next one present in the house), so every
+column of table II gets episodes. House i of a split starts the cycle at
+(i * episodes_per_house) mod 6, where it would stand had every earlier house every category:
+a house's episodes depend on the house and the suite's settings alone, never on which other
+houses the suite holds, so the suites of disjoint house ranges concatenate into the suite of
+their union (`distnav merge`).
+
+Episode ids are unique across suites and splits: `episode_id = house_seed * 100 + k`, k the
+episode's index within its house (so episodes_per_house <= 100). The same house, index and
+settings give the same episode, hence the same id, in every suite that holds it.
 
 SPL's shortest path l is the geodesic distance from the start to the success region of the
 findable instances: d(start) - success_distance_m, with d the ground-truth distance
@@ -22,6 +32,7 @@ findable instances: d(start) - success_distance_m, with d the ground-truth dista
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -35,6 +46,15 @@ from datagen.world.geodesic import findable_ids, target_distance_maps
 from datagen.world.houses import SPLIT_SEEDS, generate_house_with_topdown, house_seed
 from datagen.world.scene import Scene
 from datagen.world.topdown import TopDownMaps
+
+MAX_EPISODES_PER_HOUSE = 100  # episode_id = house_seed * 100 + index in the house
+
+
+def episode_id(house_seed: int, index: int) -> int:
+    """The id of episode `index` (0-based, within its house) of house `house_seed`."""
+    if not 0 <= index < MAX_EPISODES_PER_HOUSE:
+        raise ValueError(f"episode index {index} is outside 0..{MAX_EPISODES_PER_HOUSE - 1}")
+    return int(house_seed) * MAX_EPISODES_PER_HOUSE + index
 
 
 @dataclass(frozen=True)
@@ -56,6 +76,9 @@ class SuiteConfig:
             raise ValueError("episodes on training houses would not measure unseen environments; use 'test' or 'val'")
         if self.num_houses < 1 or self.episodes_per_house < 1 or self.first_house < 0:
             raise ValueError("need num_houses >= 1, episodes_per_house >= 1, first_house >= 0")
+        if self.episodes_per_house > MAX_EPISODES_PER_HOUSE:
+            raise ValueError(f"episodes_per_house must be <= {MAX_EPISODES_PER_HOUSE} (episode ids are house_seed * "
+                             f"{MAX_EPISODES_PER_HOUSE} + index), got {self.episodes_per_house}")
         if self.success_distance_m <= 0 or self.min_start_margin_m < 0 or self.max_steps < 1:
             raise ValueError("need success_distance_m > 0, min_start_margin_m >= 0, max_steps >= 1")
         if self.min_band_overlap_m < 0:
@@ -93,11 +116,17 @@ def findable_distance_maps(cfg: SuiteConfig, scene: Scene, td: TopDownMaps, gt: 
     return findable_gt(scene, td, MapperConfig().semantic_band_m, cfg.min_band_overlap_m, gt)
 
 
-def house_episodes(cfg: SuiteConfig, index: int, scene: Scene, td: TopDownMaps, gt: np.ndarray, next_goal: int) -> tuple[list[EpisodeSpec], int]:
+def first_goal(cfg: SuiteConfig, index: int) -> int:
+    """Where house `index` of the suite starts the goal cycle: (split index * episodes
+    per house) mod 6, the same in every suite that holds the house."""
+    return (cfg.first_house + index) * cfg.episodes_per_house % len(TARGET_CATEGORIES)
+
+
+def house_episodes(cfg: SuiteConfig, index: int, scene: Scene, td: TopDownMaps, gt: np.ndarray) -> list[EpisodeSpec]:
     """The episodes of house `index` of the suite (`gt`: its ground-truth distance to every
-    instance); goals continue the suite's cycle at `next_goal`; returns them and where the
-    cycle goes on."""
+    instance); goals cycle from `first_goal(cfg, index)` on."""
     seed = house_seed(cfg.split, cfg.first_house + index)
+    next_goal = first_goal(cfg, index)
     rng = np.random.default_rng([cfg.seed, seed])
     free = np.argwhere(td.traversable)
     min_d = cfg.success_distance_m + cfg.min_start_margin_m
@@ -107,34 +136,37 @@ def house_episodes(cfg: SuiteConfig, index: int, scene: Scene, td: TopDownMaps, 
     usable = [t for t in range(len(TARGET_CATEGORIES)) if start_ok[t][td.traversable].any()]
     out: list[EpisodeSpec] = []
     if not usable:
-        return out, next_goal
+        return out
     for k in range(cfg.episodes_per_house):
         n_t = len(TARGET_CATEGORIES)
-        t = next(k for k in ((next_goal + j) % n_t for j in range(n_t)) if k in usable)
+        t = next(c for c in ((next_goal + j) % n_t for j in range(n_t)) if c in usable)
         next_goal = (t + 1) % n_t
         d = near[t][free[:, 0], free[:, 1]]
         ok = np.flatnonzero(start_ok[t][free[:, 0], free[:, 1]])
         i = ok[rng.integers(len(ok))]
         x, y = td.grid.cell_center_m(*free[i])
         heading = float(rng.uniform(0.0, 360.0))
-        out.append(EpisodeSpec(index * cfg.episodes_per_house + k, seed, TARGET_CATEGORIES[t], (float(x), float(y), heading),
+        out.append(EpisodeSpec(episode_id(seed, k), seed, TARGET_CATEGORIES[t], (float(x), float(y), heading),
                                float(d[i]) - cfg.success_distance_m))
-    return out, next_goal
+    return out
 
 
 def make_episodes(cfg: SuiteConfig) -> list[EpisodeSpec]:
+    """The suite's episodes, house by house (a house without a usable goal has none)."""
     episodes: list[EpisodeSpec] = []
-    nxt = 0
     for i in range(cfg.num_houses):
         scene, td, gt = load_house(house_seed(cfg.split, cfg.first_house + i))
-        eps, nxt = house_episodes(cfg, i, scene, td, gt, nxt)
-        episodes += eps
+        episodes += house_episodes(cfg, i, scene, td, gt)
     return episodes
 
 
 def save_episodes(path: Path, cfg: SuiteConfig, episodes: list[EpisodeSpec]) -> Path:
+    """Write the episode list (through a temporary file and a rename: whole or absent)."""
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"suite": asdict(cfg), "episodes": [asdict(e) for e in episodes]}, indent=1))
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps({"suite": asdict(cfg), "episodes": [asdict(e) for e in episodes]}, indent=1))
+    os.replace(tmp, path)
     return path
 
 

@@ -4,17 +4,34 @@
     distnav eval --export data/exports/shipped --out data/eval/default
         [--houses 12] [--episodes-per-house 3] [--workers 2] [--methods Ours-CF FrontierExp]
         [--semantics detector gt] [--ablation data/ablate/*/export] [--figures 2]
-        [--figure-episodes 7 --figure-methods Ours-CF Oracle]   # figures of a chosen episode
+        [--figure-episodes 110000101 --figure-methods Ours-CF Oracle]   # figures of chosen episodes
         [--backend ray --address auto]                      # one task per house on a Ray cluster
+        [--overwrite]                                       # replace another run's files in --out
+    distnav merge data/eval/h0_19 data/eval/h20_79 --out data/eval/h0_79   # disjoint runs, one report
 
 What runs is in navigator/eval/runner.py (methods, success, SPL), the episodes in
-navigator/eval/episodes.py. Houses are spread over spawned processes (one torch thread each).
-Outputs under --out: episodes.json (the fixed episode list), results.json (every record,
-the summary, the paired differences, timing), report.md (table II with bootstrap 95%
-intervals and episode counts, Ours-CF against the baselines with paired-bootstrap
-intervals, table I measured during navigation, table III for --ablation exports, table IV
-timing and episodes per hour), figures/ (an MP4 and a PNG strip per figure episode),
-config.yaml (the settings resolved from --config and the flags: `--config` it to rerun).
+navigator/eval/episodes.py (episode ids: house_seed * 100 + the episode's index in its
+house, unique across suites). Houses are spread over spawned processes (one torch thread
+each, navigator/eval/backends.py).
+
+Outputs under --out: episodes.json (the fixed episode list); records.jsonl (the run's
+identity on its first line, then one line per finished episode run, appended and fsync'd as
+it comes back: navigator/eval/records.py); results.json (every record, the summary, the
+paired differences, timing); report.md (table II with bootstrap 95% intervals and episode
+counts, Ours-CF against the baselines with paired-bootstrap intervals, table I measured
+during navigation, table III for --ablation exports, table IV timing and episodes per hour);
+figures/ (an MP4 and a PNG strip per figure episode); config.yaml (the settings resolved
+from --config and the flags: `--config` it to rerun or resume).
+
+Resume: a killed run is continued by the same command (or `--config <out>/config.yaml`):
+the runs in records.jsonl are skipped, a torn last line is dropped with a message, and the
+final results.json and report.md are those of an uninterrupted run (but for timing). Into an
+--out that holds a run of other settings (or files of no run to resume), the evaluator
+refuses to start and names what differs; `--overwrite` removes that run's files (the six
+above, nothing else) first. Every argument is checked (exports loaded, episodes drawn,
+figure episodes found) before anything in --out is written; a second evaluator into the
+same --out fails at once (navigator/eval/rundir.py). `distnav merge` (navigator/eval/merge.py)
+joins the records of disjoint runs (other houses, the same settings) into one report.
 """
 
 from __future__ import annotations
@@ -22,215 +39,215 @@ from __future__ import annotations
 import sys
 import time
 from collections import defaultdict
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, replace
-from multiprocessing import get_context
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from tqdm import tqdm
 
-from datagen.spec import SPEC
 from datagen.stage_cli import invocation, save_config, stage_parser
 from navigator.agent.config import NavigatorConfig
-from navigator.agent.record import TIMING_STAGES
-from navigator.eval.episodes import EpisodeSpec, SuiteConfig, make_episodes, save_episodes
-from navigator.eval.report import (
-    paired_differences,
-    summarize,
-    table_i_markdown,
-    table_iii_markdown,
-    timing_markdown,
-    write_report,
+from navigator.eval.backends import BACKENDS, HouseTask, run_houses
+from navigator.eval.episodes import MAX_EPISODES_PER_HOUSE, EpisodeSpec, SuiteConfig, load_episodes, make_episodes, save_episodes
+from navigator.eval.records import (
+    RECORDS_FILE,
+    RecordsFileError,
+    RecordsLog,
+    RecordsWriter,
+    comparable,
+    differences,
+    expected_keys,
+    export_entry,
+    read_records,
+    run_identity,
 )
-from navigator.eval.runner import METHODS, SEMANTICS, EvalConfig, Runs, _init_worker, figure_name, jobs, row_label, run_house
+from navigator.eval.rundir import OutDirConflict, OutDirLock, OutDirLocked, clear_run, entries
+from navigator.eval.runner import METHODS, SEMANTICS, EpisodeResult, EvalConfig, Runs
+from navigator.eval.suite_report import comparisons, figure_ids, figure_paths, suite_report, timing_ms
+
+__all__ = ["Plan", "comparisons", "evaluate", "main", "parser", "prepare", "run", "timing_ms"]
 
 
 def _check_exports(cfg: EvalConfig) -> dict[str, dict]:
-    """Load every export once here, so a bad one fails before any episode runs."""
+    """Load every export once here, so a bad one fails before anything is written; folder
+    -> its records entry (digests, partition, provenance)."""
     from model.export import load_export
 
     folders = ([cfg.export] if any(m.startswith("Ours") for m in cfg.methods) else []) + list(cfg.ablation)
     out = {}
     for f in folders:
         _, ec = load_export(f)
-        out[f] = {"partition_m": ec.partition_m, "provenance": ec.provenance}
+        out[f] = export_entry(f, ec.partition_m, ec.provenance)
     return out
 
 
-def _figure_ids(episodes: list[EpisodeSpec], count: int) -> tuple[int, ...]:
-    """The first episode of the first `count` houses: figures of different houses."""
-    seen, out = set(), []
-    for e in episodes:
-        if e.house_seed not in seen and len(out) < count:
-            seen.add(e.house_seed)
-            out.append(e.episode_id)
-    return tuple(out)
+def _ids(episodes: list[EpisodeSpec], most: int = 6) -> str:
+    ids = [e.episode_id for e in episodes]
+    return ", ".join(map(str, ids[:most])) + (f", ... ({len(ids)} in all)" if len(ids) > most else "")
 
 
-def _merge(parts: list[Runs]) -> Runs:
-    total = Runs()
-    timing: dict[str, float] = defaultdict(float)
-    for p in parts:
-        total.records += p.records
-        for k, v in p.confusion.items():
-            total.confusion[k] = total.confusion.get(k, 0) + v
-        for k, v in p.timing_ms.items():
-            timing[k] += v
-    total.timing_ms = dict(timing)
-    total.records.sort(key=lambda r: (r["method"], r["episode_id"]))
-    return total
-
-
-def timing_ms(sums_ms: dict[str, float], label: str) -> dict[str, float]:
-    """Per-step milliseconds of one method, in table IV's rows, from Runs.timing_ms."""
-    steps = sums_ms.get(f"{label}:steps", 0)
-    if not steps:
-        return {}
-    ms = lambda k: sums_ms.get(f"{label}:{k}", 0.0) / steps  # noqa: E731
-    out = {k: ms(k) for k in TIMING_STAGES}
-    out["total"] = total = sum(out.values())
-    out["simulator + evaluator"] = ms("wall") - total
-    return out
-
-
-def evaluate(cfg: EvalConfig, progress: bool = True, backend: str = "local", address: str | None = None) -> dict:
-    """Run the suite: houses over `cfg.workers` local processes, or over a Ray cluster
-    (backend "ray", `address` "auto" or host:port; one task per house)."""
-    if backend not in ("local", "ray"):
-        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
-    out = Path(cfg.out)
+def check(cfg: EvalConfig, backend: str = "local") -> tuple[list[EpisodeSpec], tuple[int, ...], dict[str, dict]]:
+    """Everything that can be checked before a run writes: the backend, the exports (each
+    loaded), the episode list (drawn) and the figure episodes (found in it). Writes nothing;
+    returns (episodes, figure episode ids, exports' entries)."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
     exports = _check_exports(cfg)
-    t0 = time.perf_counter()
     episodes = make_episodes(cfg.suite)
     if not episodes:
         raise ValueError(f"suite {cfg.suite} has no episode (no house with a reachable goal category)")
-    save_episodes(out / "episodes.json", cfg.suite, episodes)
-    by_house: dict[int, list[EpisodeSpec]] = defaultdict(list)
-    for e in episodes:
-        by_house[e.house_seed].append(e)
-    fig = tuple(cfg.figure_episodes) or _figure_ids(episodes, cfg.figures)
+    fig = figure_ids(cfg, episodes)
     unknown = sorted(set(fig) - {e.episode_id for e in episodes})
     if unknown:
-        raise ValueError(f"figure episodes {unknown} are not in the suite (ids 0..{len(episodes) - 1}, see {out / 'episodes.json'})")
-    parts: list[Runs] = []
-    bar = tqdm(total=len(episodes), desc="episodes (all methods)", unit="ep", disable=not progress)
-    if backend == "ray":
-        import ray
-
-        if not ray.is_initialized():
-            ray.init(address=address, num_cpus=None if address else cfg.workers, include_dashboard=False, log_to_driver=False)
-        task = ray.remote(num_cpus=1)(_ray_house)
-        pending = {task.remote(cfg, seed, eps, fig): len(eps) for seed, eps in by_house.items()}
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
-            parts.append(ray.get(ready[0]))
-            bar.update(pending.pop(ready[0]))
-    elif cfg.workers == 1:
-        _init_worker()
-        for seed, eps in by_house.items():
-            parts.append(run_house(cfg, seed, eps, fig))
-            bar.update(len(eps))
-    else:
-        with ProcessPoolExecutor(cfg.workers, mp_context=get_context("spawn"), initializer=_init_worker) as pool:
-            futs = {pool.submit(run_house, cfg, seed, eps, fig): len(eps) for seed, eps in by_house.items()}
-            for f in as_completed(futs):
-                parts.append(f.result())
-                bar.update(futs[f])
-    bar.close()
-    wall_s = time.perf_counter() - t0
-    runs = _merge(parts)
-    return report(cfg, runs, episodes, exports, wall_s, fig)
+        raise ValueError(f"figure episodes {unknown} are not in the suite, whose episode ids (house_seed * "
+                         f"{MAX_EPISODES_PER_HOUSE} + index in the house) are {_ids(episodes)}")
+    return episodes, fig, exports
 
 
-def _ray_house(cfg: EvalConfig, seed: int, eps: list[EpisodeSpec], fig: tuple[int, ...]) -> Runs:
-    _init_worker()
-    return run_house(cfg, seed, eps, fig)
+@dataclass
+class Plan:
+    """A checked run whose identity is written and whose folder is locked: what `run`
+    carries out. `done`: the results already in records.jsonl (a resumed run)."""
+
+    cfg: EvalConfig
+    episodes: list[EpisodeSpec]
+    figure_ids: tuple[int, ...]
+    exports: dict[str, dict]
+    done: list[EpisodeResult]
+    sessions: list[dict]
+    writer: RecordsWriter
+    lock: OutDirLock
+
+    def close(self) -> None:
+        self.writer.close()
+        self.lock.release()
 
 
-def comparisons(methods: tuple[str, ...], semantics: tuple[str, ...]) -> list[tuple[str, list[str]]]:
-    """The report's paired differences, (row, rows it is compared with), per semantics:
-    Ours-CF against FrontierExp and RandomExp (point 3 of the method's claim), Ours-PP,
-    Ours-DEF and the Oracle (the headroom of a perfect prediction) against RandomExp, and
-    Ours-CF against the Oracle; each where the suite ran both sides."""
-    ran, out = set(methods), []
-    for sem in semantics:
-        baselines = [row_label(m, sem) for m in ("FrontierExp", "RandomExp") if m in ran]
-        if "Ours-CF" in ran and baselines:
-            out.append((row_label("Ours-CF", sem), baselines))
-        out += [(row_label(m, sem), [row_label("RandomExp", sem)]) for m in ("Ours-PP", "Ours-DEF", "Oracle") if {m, "RandomExp"} <= ran]
-        if {"Ours-CF", "Oracle"} <= ran:
-            out.append((row_label("Ours-CF", sem), [row_label("Oracle", sem)]))
-    return out
+def _previous(out: Path, identity: dict, cfg: EvalConfig, episodes: list[EpisodeSpec], overwrite: bool) -> RecordsLog | None:
+    """The records of the run in `out` to resume, None for a fresh start; OutDirConflict
+    where `out` holds anything else (unless `overwrite`, which clears it)."""
+    run_files, other = entries(out)
+    if overwrite:
+        clear_run(out)
+        return None
+    records = out / RECORDS_FILE
+    if records.exists():
+        try:
+            log = read_records(records, quiet=True)  # the torn tail is told of once this run resumes
+        except RecordsFileError as e:
+            raise RecordsFileError(f"{e} (pass --overwrite to start the run in {out} afresh)") from e
+        diff = differences(comparable(log.identity), comparable(identity))
+        if diff:
+            raise OutDirConflict(
+                f"--out {out} holds a run of other settings ({records}, old -> new): " + "; ".join(diff)
+                + ". Rerun with its settings to resume it (--config " + str(out / "config.yaml")
+                + "), pass --overwrite to replace it, or choose another --out")
+        extra = log.keys - expected_keys(cfg, episodes)
+        if extra:
+            raise OutDirConflict(f"{records}: runs that are not in this suite, e.g. {sorted(extra)[:3]}")
+        return log
+    leftover = [n for n in run_files if n != "episodes.json"] + other
+    same = True
+    if "episodes.json" in run_files:
+        try:
+            same = load_episodes(out / "episodes.json") == (cfg.suite, episodes)
+        except ValueError:
+            same = False
+        leftover += [] if same else ["episodes.json (another episode list)"]
+    if leftover:
+        raise OutDirConflict(
+            f"--out {out} is not empty ({', '.join(leftover)}) and holds no {RECORDS_FILE} of a run to resume: the files of "
+            "another run (or of an evaluator older than the records file). Pass --overwrite to replace the run's files, "
+            "or choose another --out")
+    return None
 
 
-def report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], exports: dict, wall_s: float,
-           figure_ids: tuple[int, ...] = ()) -> dict:
-    labels = [j[0] for j in jobs(cfg)]
-    summary = summarize(runs.records, labels)
-    diffs = []
-    for ours, against in comparisons(cfg.methods, cfg.semantics):
-        diffs += paired_differences(runs.records, ours, against)
-    sections: dict[str, str] = {}
+def prepare(cfg: EvalConfig, backend: str = "local", overwrite: bool = False) -> Plan:
+    """Check everything (`check`), then lock --out, decide between a fresh start and a
+    resume (or refuse, see _previous), write the run's identity (episodes.json, the first
+    line of records.jsonl) and open the records file for appending."""
+    episodes, fig, exports = check(cfg, backend)
+    identity = run_identity(cfg, exports, episodes)
+    out = Path(cfg.out)
+    entries(out)  # a file where the folder should be fails before the folder is made
+    lock = OutDirLock(out)
+    try:
+        log = _previous(out, identity, cfg, episodes, overwrite)
+        try:
+            stale = log is None or load_episodes(out / "episodes.json") != (cfg.suite, episodes)
+        except ValueError:
+            stale = True
+        if stale:
+            save_episodes(out / "episodes.json", cfg.suite, episodes)
+        writer = RecordsWriter(out / RECORDS_FILE, identity=identity if log is None else None, log=log)
+    except BaseException:
+        lock.release()
+        raise
+    if log is not None:
+        if log.torn_bytes:
+            print(f"[eval] {log.path}: dropped a torn last line ({log.torn_bytes} bytes, written when the run was killed); "
+                  "the episode run it held, if any, is done again", file=sys.stderr)
+        total = len(expected_keys(cfg, episodes))
+        print(f"[eval] resuming {out}: {len(log.results)} of {total} episode runs are in {RECORDS_FILE}, "
+              f"{total - len(log.results)} to run", file=sys.stderr)
+    return Plan(cfg, episodes, fig, exports, [] if log is None else log.results, [] if log is None else log.sessions,
+                writer, lock)
+
+
+def _command() -> str:
     cmd = invocation("navigator.eval.evaluate")  # a command line, or the function called from Python
-    if not (cmd.startswith("distnav") or "evaluate" in sys.argv[0]):
-        cmd = "navigator.eval.evaluate.evaluate()"
-    n_runs = len(runs.records)
-    sections["Setup"] = "\n".join([
-        f"- command: `{cmd}`",
-        f"- {len(episodes)} episodes in {len({e.house_seed for e in episodes})} {cfg.suite.split} houses "
-        f"(seeds {min(e.house_seed for e in episodes)}..{max(e.house_seed for e in episodes)}), the same for every row; "
-        f"start >= {cfg.suite.min_start_margin_m} m (geodesic) outside the {cfg.suite.success_distance_m} m success region; "
-        f"at most {cfg.suite.max_steps} steps; goals have an instance reaching >= {cfg.suite.min_band_overlap_m} m "
-        "into the semantic band (navigator/eval/episodes.py), l is measured to the nearest such instance",
-        f"- export: `{cfg.export}`" + (f" (trained: {exports[cfg.export]['provenance'].get('command', '?')})" if cfg.export in exports else ""),
-        f"- distance from bins: {cfg.navigator.bin_value}; prediction every {cfg.navigator.predict_every_steps} step(s)"
-        + (f"; smoothed with a {cfg.navigator.value_smoothing_m} m Gaussian" if cfg.navigator.value_smoothing_m else "")
-        + (f"; {next(m for m, s in METHODS.items() if s == st.fallback)} for {st.fallback_steps} steps when the explored area grew < "
-           f"{st.min_gain_m2:g} m^2 in {st.window_steps} steps" if (st := cfg.navigator.stall).window_steps else "")
-        + ("; single-frame sightings of the goal verified" if cfg.navigator.verify_sightings else ""),
-        "- Ours-DEF's door classifier is an oracle (the world's door masks), not a learned model",
-        f"- {n_runs} episode runs in {wall_s / 60:.1f} min on {cfg.workers} worker process(es): "
-        f"{3600 * n_runs / wall_s:.0f} episodes per hour",
-    ])
-    main_export = cfg.export if cfg.export in runs.confusion else next(iter(runs.confusion), None)
-    if main_export is not None:
-        part = exports[main_export]["partition_m"] or SPEC.default_partition_m
-        sections["Distance prediction during navigation (table I)"] = (
-            f"Bins of `{main_export}` on B_exp of the local map against the ground truth, all six targets, "
-            f"every {cfg.confusion_every_steps} steps of the detector rows.\n\n" + table_i_markdown(runs.confusion[main_export], part)
-        )
-    if cfg.ablation:
-        rows = []
-        for folder in cfg.ablation:
-            label = next(j[0] for j in jobs(cfg) if j[3] == folder and j[0].startswith("CF["))
-            m = exports[folder]["provenance"].get("metrics", {})
-            cell = summary["cells"].get(label, {}).get("average", {})
-            part = exports[folder]["partition_m"]
-            rows.append({
-                "variant": label[3:-1], "partition": "regression" if part is None else str(list(part)).replace("'", ""),
-                "mean_precision": m.get("val_mean_precision"), "mean_recall": m.get("val_mean_recall"),
-                "success": cell.get("success"), "spl": cell.get("spl"),
-            })
-        sections["Ablation of the distance partition (table III)"] = (
-            "Validation precision / recall of each export, and Ours-CF navigation with it (detector semantics).\n\n"
-            + table_iii_markdown(rows)
-        )
-    tm = timing_ms(runs.timing_ms, "Ours-CF")
-    if tm:
-        sections["Timing (table IV)"] = (
-            "Per step, Ours-CF, measured inside the evaluation (one torch thread per worker process, "
-            f"{cfg.workers} processes on this machine); `distnav bench nav` measures one process alone.\n\n"
-            + timing_markdown({k: v for k, v in tm.items() if not k.startswith("simulator")})
-            + f"\nRendering, detector and bookkeeping of the evaluator add {tm['simulator + evaluator']:.1f} ms per step.\n"
-        )
-    # this run's figures only (an earlier run into the same folder may have left others)
-    figs = [figure_name(lab, e) for lab in labels if lab in cfg.figure_methods for e in episodes if e.episode_id in figure_ids]
-    figs = [n for n in figs if (Path(cfg.out) / "figures" / f"{n}.mp4").exists()]
-    if figs:
-        sections["Figures"] = "\n".join(f"- `figures/{n}.mp4` and `figures/{n}.png`" for n in figs)
-    write_report(Path(cfg.out), runs.records, summary, diffs, extra_sections=sections, title="ObjectNav evaluation",
-                 extra_results={"timing_ms": tm, "wall_s": wall_s, "eval_config": asdict(cfg)})
-    return {"summary": summary, "diffs": diffs, "timing_ms": tm, "wall_s": wall_s, "records": runs.records}
+    return cmd if cmd.startswith("distnav") or "evaluate" in sys.argv[0] else "navigator.eval.evaluate.evaluate()"
+
+
+def run(plan: Plan, progress: bool = True, backend: str = "local", address: str | None = None) -> dict:
+    """Run what the records file lacks (each result appended as it comes back), then write
+    results.json and report.md from all of them."""
+    cfg = plan.cfg
+    done = {r.key for r in plan.done}
+    by_house: dict[int, list[EpisodeSpec]] = defaultdict(list)
+    for e in plan.episodes:
+        by_house[e.house_seed].append(e)
+    expected = expected_keys(cfg, plan.episodes)
+    tasks: list[HouseTask] = []
+    for seed, eps in by_house.items():
+        mine = expected_keys(cfg, eps)
+        if mine - done:
+            tasks.append((seed, eps, frozenset(mine & done)))
+    new: list[EpisodeResult] = []
+    bar = tqdm(total=len(expected - done), desc="episode runs", unit="run", disable=not progress)
+
+    def on_result(r: EpisodeResult) -> None:
+        plan.writer.append(r)
+        new.append(r)
+        bar.update(1)
+
+    t0 = time.perf_counter()
+    try:
+        run_houses(cfg, tasks, plan.figure_ids, on_result, backend, address)
+    finally:
+        bar.close()
+    wall_s = time.perf_counter() - t0
+    sessions = list(plan.sessions)
+    if new:
+        plan.writer.session(len(new), wall_s, cfg.workers, backend)
+        sessions.append({"kind": "session", "runs": len(new), "wall_s": round(wall_s, 3), "workers": cfg.workers, "backend": backend})
+    results = plan.done + new
+    missing = expected - {r.key for r in results}
+    if missing:
+        raise RuntimeError(f"{len(missing)} episode runs came back from no worker, e.g. {sorted(missing)[:3]}")
+    return suite_report(cfg, Runs.of(results), plan.episodes, plan.exports, command=_command(), sessions=sessions,
+                        figures=figure_paths(cfg, plan.episodes, Path(cfg.out), "figures"), wall_s=wall_s)
+
+
+def evaluate(cfg: EvalConfig, progress: bool = True, backend: str = "local", address: str | None = None,
+             overwrite: bool = False) -> dict:
+    """Run the suite into cfg.out, resuming what its records file holds: houses over
+    `cfg.workers` local processes, or over a Ray cluster (backend "ray", `address` "auto"
+    or host:port; one task per house). `overwrite`: replace another run's files there."""
+    plan = prepare(cfg, backend, overwrite)
+    try:
+        return run(plan, progress, backend, address)
+    finally:
+        plan.close()
 
 
 def parser(prog: str | None = None):
@@ -238,7 +255,9 @@ def parser(prog: str | None = None):
     navigator's settings, how to run; `--config` reads a YAML of them (navigator/configs/)."""
     ap = stage_parser(__doc__, prog)
     ap.add_argument("--export", default=EvalConfig.export, help="the export folder of the Ours-* rows (config.json + model.safetensors)")
-    ap.add_argument("--out", default=EvalConfig.out, help="folder of episodes.json, results.json, report.md, figures/, config.yaml")
+    ap.add_argument("--out", default=EvalConfig.out,
+                    help="folder of episodes.json, records.jsonl, results.json, report.md, figures/, config.yaml; a run there "
+                         "of the same settings is resumed, one of others refused (see --overwrite)")
     ap.add_argument("--split", default=SuiteConfig.split, choices=["test", "val"], help="held-out house split")
     ap.add_argument("--first-house", type=int, default=SuiteConfig.first_house, help="first house index of the split")
     ap.add_argument("--houses", type=int, default=SuiteConfig.num_houses, help="houses, from --first-house on")
@@ -264,9 +283,13 @@ def parser(prog: str | None = None):
                          f"< {stall.min_gain_m2:g} m^2 over this many strategy steps (navigator/agent/stall.py); 0: never")
     ap.add_argument("--stall-fallback-steps", type=int, default=stall.fallback_steps, help="steps the stall fallback drives")
     ap.add_argument("--figures", type=int, default=EvalConfig.figures, help="episodes (first of the first houses) with an MP4 and a PNG strip")
-    ap.add_argument("--figure-episodes", type=int, nargs="*", default=[], help="these episode ids instead (episodes.json)")
+    ap.add_argument("--figure-episodes", type=int, nargs="*", default=[],
+                    help="these episode ids instead (episodes.json; house_seed * 100 + index in the house)")
     ap.add_argument("--figure-methods", nargs="+", default=list(EvalConfig.figure_methods), metavar="ROW",
                     help="row labels that get figures, e.g. Ours-CF Oracle-GT")
+    ap.add_argument("--overwrite", action="store_true",
+                    help="remove the files of another run in --out (episodes.json, records.jsonl, results.json, report.md, "
+                         "figures/, config.yaml; nothing else) instead of refusing; never saved in config.yaml")
     return ap
 
 
@@ -287,10 +310,19 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
                          figure_episodes=tuple(a.figure_episodes), figure_methods=tuple(a.figure_methods))
     except ValueError as e:
         ap.error(str(e))
-    res = evaluate(cfg, backend=a.backend, address=a.address)
-    save_config(ap, a, Path(a.out) / "config.yaml")
+    try:
+        plan = prepare(cfg, a.backend, a.overwrite)
+    except (ValueError, OSError, OutDirLocked) as e:  # a bad export, a refused or locked --out, ...
+        ap.error(str(e))
+    try:
+        saved = a.clone()
+        saved.overwrite = False  # a rerun with this file resumes, never wipes
+        save_config(ap, saved, Path(a.out) / "config.yaml")
+        res = run(plan, backend=a.backend, address=a.address)
+    finally:
+        plan.close()
     print((Path(a.out) / "report.md").read_text())
-    print(f"[eval] {len(res['records'])} runs in {res['wall_s'] / 60:.1f} min -> {a.out}/report.md")
+    print(f"[eval] {len(res['records'])} runs ({res['wall_s'] / 60:.1f} min in this session) -> {a.out}/report.md")
 
 
 if __name__ == "__main__":

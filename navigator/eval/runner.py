@@ -1,6 +1,7 @@
 """Running ObjectNav episodes: one episode (`run_episode`), and every method of a suite on
-the episodes of one house (`run_house`, what an evaluation worker process does). The
-suite driver, the command line and the report are in navigator/eval/evaluate.py.
+the episodes of one house (`iter_house`, what an evaluation worker does: one EpisodeResult
+per run as it ends; `run_house` sums them). The suite driver and its command line are in
+navigator/eval/evaluate.py, the records file in navigator/eval/records.py.
 
 Methods (table II of the paper): RandomExp, FrontierExp, Ours-PP, Ours-CF, Ours-DEF (the
 door classifier is the world's door masks, an oracle) and Oracle (CF on the ground-truth
@@ -10,7 +11,8 @@ episode ends at STOP or after max_steps (500). Success: STOP with the ground-tru
 distance to the nearest goal object <= 1 m; SPL: success x l / max(l, p), l from
 navigator/eval/episodes.py, p the length the agent walked (both, and tables I and IV, are
 measures in navigator/eval/metrics.py fed from the navigator's step records). Every (method, episode) is seeded by
-the episode and the method, so results do not depend on how houses are spread over workers.
+the episode and the method, so results do not depend on how houses are spread over workers,
+nor on which runs an interrupted evaluation had already done.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import math
 import time
 import zlib
 from collections import defaultdict
+from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -84,15 +87,49 @@ def episode_seed(spec: EpisodeSpec, label: str) -> int:
     return zlib.crc32(f"{spec.episode_id}:{spec.house_seed}:{label}".encode())
 
 
+@dataclass(frozen=True)
+class EpisodeResult:
+    """One finished episode run (one row of the suite on one episode), all that the report
+    needs of it: the record, its table I counts and its table IV sums. The unit that a
+    worker streams back and that the records file (navigator/eval/records.py) stores."""
+
+    record: dict  # run_episode's record with "method", "semantics", "strategy"
+    confusion_key: str | None = None  # the export whose table I the counts belong to
+    confusion: np.ndarray | None = None  # (n_b, n_b) counts, rows the true bin
+    timing_ms: dict[str, float] = field(default_factory=dict)  # "<row>:<stage>", "<row>:steps", "<row>:wall"
+
+    @property
+    def key(self) -> tuple[str, int]:
+        """(row label, episode id): what identifies the run within a suite."""
+        return str(self.record["method"]), int(self.record["episode_id"])
+
+
 @dataclass
 class Runs:
-    """One house's results: records, the navigation confusion per export (table I), and
+    """Results of episode runs: records, the navigation confusion per export (table I), and
     table IV's sums: "<row>:<stage>" milliseconds (metrics.StepTiming), "<row>:steps" and
     "<row>:wall" (the episodes' wall-clock milliseconds)."""
 
     records: list[dict] = field(default_factory=list)
     confusion: dict[str, np.ndarray] = field(default_factory=dict)
     timing_ms: dict[str, float] = field(default_factory=lambda: defaultdict(float))
+
+    def add(self, result: EpisodeResult) -> None:
+        self.records.append(result.record)
+        if result.confusion_key is not None and result.confusion is not None:
+            self.confusion[result.confusion_key] = self.confusion.get(result.confusion_key, 0) + result.confusion
+        for k, v in result.timing_ms.items():
+            self.timing_ms[k] = self.timing_ms.get(k, 0.0) + v
+
+    @classmethod
+    def of(cls, results) -> Runs:
+        """The sum of `results`, records sorted by (row, episode id): the same whatever
+        order the results came in."""
+        runs = cls()
+        for r in sorted(results, key=lambda r: r.key):
+            runs.add(r)
+        runs.timing_ms = dict(runs.timing_ms)
+        return runs
 
 
 def run_episode(nav: Navigator, sim: Simulator, spec: EpisodeSpec, gt: np.ndarray, suite: SuiteConfig, *,
@@ -178,37 +215,48 @@ def figure_name(label: str, spec: EpisodeSpec) -> str:
     return f"{label}_ep{spec.episode_id:03d}_{spec.goal.replace(' ', '-')}"
 
 
-def run_house(cfg: EvalConfig, house_seed: int, episodes: list[EpisodeSpec], figure_ids: tuple[int, ...] = ()) -> Runs:
+def iter_house(cfg: EvalConfig, house_seed: int, episodes: list[EpisodeSpec], figure_ids: tuple[int, ...] = (),
+               skip: frozenset[tuple[str, int]] = frozenset()) -> Iterator[EpisodeResult]:
+    """Every row of the suite on `episodes` (all of house `house_seed`), one EpisodeResult
+    as each run ends (its figures, if any, written first); runs whose (row, episode id) is
+    in `skip` are left out. Each run is seeded by its episode and row alone and the
+    navigator is reset for every episode, so a run's result does not depend on which
+    other runs were done before it."""
+    todo = [(job, spec) for job in jobs(cfg) for spec in episodes if (job[0], spec.episode_id) not in skip]
+    if not todo:
+        return
     scene, td, gt = load_house(house_seed)
     # the Oracle and table I use the distance to the findable instances, as the training data do
     target_gt = findable_distance_maps(cfg.suite, scene, td, gt)
-    runs = Runs()
     doors = OracleDoorClassifier(td)
-    for label, strategy, sem, export in jobs(cfg):
+    row = None
+    for (label, strategy, sem, export), spec in todo:
         ncfg = replace(cfg.navigator, strategy=strategy)
-        source = OracleDistance(target_gt, td.grid) if strategy == "oracle" else _model(export, ncfg.bin_value) if export is not None else None
-        nav = Navigator(ncfg, source, doors if strategy == "def" else None)
+        if label != row:  # one navigator per row, reset for each of its episodes
+            row = label
+            source = OracleDistance(target_gt, td.grid) if strategy == "oracle" else _model(export, ncfg.bin_value) if export is not None else None
+            nav = Navigator(ncfg, source, doors if strategy == "def" else None)
         conf_key = export if export is not None and sem == "detector" else None
-        for spec in episodes:
-            figure = label in cfg.figure_methods and spec.episode_id in figure_ids
-            rng = np.random.default_rng(episode_seed(spec, label))
-            sim = Simulator(scene, td, SimConfig(semantic_mode=sem, render_rgb=figure), rng=rng)
-            conf = None if conf_key is None else DistanceConfusion(len(source.partition_m), cfg.confusion_every_steps, ncfg.frontier_radius_m)
-            timing = StepTiming() if label == "Ours-CF" else None  # table IV
-            frames = [] if figure else None
-            rec = run_episode(nav, sim, spec, gt, cfg.suite, confusion=conf, frames=frames, target_gt=target_gt, timing=timing)
-            rec.update(method=label, semantics=sem, strategy=strategy)
-            runs.records.append(rec)
-            if conf is not None:
-                runs.confusion[conf_key] = runs.confusion.get(conf_key, 0) + conf.compute()
-            if timing is not None:
-                for k, v in timing.compute().items():
-                    runs.timing_ms[f"{label}:{k}"] += v
-                runs.timing_ms[f"{label}:wall"] += 1000.0 * rec["seconds"]
-            if frames:
-                _write_figures(Path(cfg.out) / "figures", figure_name(label, spec), frames)
-    runs.timing_ms = dict(runs.timing_ms)
-    return runs
+        figure = label in cfg.figure_methods and spec.episode_id in figure_ids
+        rng = np.random.default_rng(episode_seed(spec, label))
+        sim = Simulator(scene, td, SimConfig(semantic_mode=sem, render_rgb=figure), rng=rng)
+        conf = None if conf_key is None else DistanceConfusion(len(source.partition_m), cfg.confusion_every_steps, ncfg.frontier_radius_m)
+        timing = StepTiming() if label == "Ours-CF" else None  # table IV
+        frames = [] if figure else None
+        rec = run_episode(nav, sim, spec, gt, cfg.suite, confusion=conf, frames=frames, target_gt=target_gt, timing=timing)
+        rec.update(method=label, semantics=sem, strategy=strategy)
+        sums: dict[str, float] = {}
+        if timing is not None:
+            sums = {f"{label}:{k}": float(v) for k, v in timing.compute().items()}
+            sums[f"{label}:wall"] = 1000.0 * rec["seconds"]
+        if frames:
+            _write_figures(Path(cfg.out) / "figures", figure_name(label, spec), frames)
+        yield EpisodeResult(rec, conf_key if conf is not None else None, None if conf is None else conf.compute(), sums)
+
+
+def run_house(cfg: EvalConfig, house_seed: int, episodes: list[EpisodeSpec], figure_ids: tuple[int, ...] = ()) -> Runs:
+    """Every row of the suite on the episodes of one house, summed (see iter_house)."""
+    return Runs.of(iter_house(cfg, house_seed, episodes, figure_ids))
 
 
 def _write_figures(folder: Path, name: str, frames: list) -> None:
