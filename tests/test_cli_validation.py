@@ -199,3 +199,21 @@ def test_an_empty_folder_becomes_the_store(tmp_path):
     out.mkdir()
     summary = run(out, DataGenConfig(num_shards=1, episodes_per_shard=1, steps_per_episode=8), progress=False)
     assert summary["complete_shards"] == 1 and open_store(out)["complete"][...].all()
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--houses", "0"], "num_houses (--houses) must be >= 1, got 0"),
+    (["--seed", "-1"], "seed (--seed) must be >= 0, got -1"),
+    (["--first-house", "-2"], "first_house (--first-house) must be >= 0, got -2"),
+    (["--max-steps", "0"], "max_steps (--max-steps) must be >= 1, got 0"),
+    (["--workers", "0"], "workers (--workers) must be an integer >= 1, got 0"),
+    (["--figures", "-1"], "figures (--figures) must be an integer >= 0, got -1"),
+    (["--episodes-per-house", "101"], "episodes_per_house (--episodes-per-house) must be <= 100"),
+])
+def test_distnav_eval_names_each_bad_flag_and_creates_nothing(tmp_path, capsys, flags, message):
+    out = tmp_path / "eval"
+    with pytest.raises(SystemExit) as e:
+        cli.main(["eval", "--methods", "RandomExp", "--out", str(out), *flags])
+    assert e.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()

@@ -174,7 +174,7 @@ def test_a_sigkilled_evaluator_resumes_to_the_records_of_an_uninterrupted_run(re
     assert len(episode_lines(cfg.out)) == 1 and not (Path(cfg.out) / "results.json").exists()
     assert len(workers - {proc.pid}) >= 2  # the pool's processes (and its resource tracker)
     wait_for(lambda: not any(Path(f"/proc/{w}").exists() and "Z" not in Path(f"/proc/{w}/stat").read_text().split()[2]
-                             for w in workers), 30, "the orphaned workers to exit")
+                             for w in workers), 10, "the orphaned workers to exit (PR_SET_PDEATHSIG)")
     res = evaluate(cfg, progress=False)
     assert "resuming" in capsys.readouterr().err and len(res["records"]) == 4
     lines = episode_lines(cfg.out)
@@ -287,7 +287,7 @@ def test_episode_ids_are_unique_across_suites_and_house_ranges_compose():
     test = make_episodes(SuiteConfig(split="test", num_houses=1, episodes_per_house=2))
     assert not {e.episode_id for e in test} & {e.episode_id for e in both}
     assert episode_seed(first[0], "RandomExp") != episode_seed(second[0], "RandomExp")
-    with pytest.raises(ValueError, match="episodes_per_house must be <= 100"):
+    with pytest.raises(ValueError, match=r"episodes_per_house \(--episodes-per-house\) must be <= 100"):
         SuiteConfig(episodes_per_house=101)
 
 

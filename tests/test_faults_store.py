@@ -98,6 +98,9 @@ def test_each_fault_gives_a_named_error_from_reader_verify_and_data_module(store
         verify_store(bad)
     with pytest.raises(SystemExit, match=pattern):
         inspect_main([str(bad), "--verify", "--max-samples", "2"])
+    # plain inspect (sizes; then its histograms read every sample through the checked reader)
+    with pytest.raises(SystemExit, match=pattern):
+        inspect_main([str(bad), "--max-samples", "50"])
     # the data module
     dm = data_module(bad)
     if (kind, fault) in SAME_SIZE:
@@ -142,6 +145,19 @@ def test_a_house_object_swapped_for_another_shards_is_named_when_read(store, tmp
         ShardSamples([str(bad)], [(0, 1)], shuffle=False).read_shard((0, 1))
     with pytest.raises(StoreIntegrityError, match=named(bad, "house") + r": object house/c/1: CRC-32"):
         verify_store(bad)
+    with pytest.raises(SystemExit, match=named(bad, "house") + r": holds houses \[2\], the manifest records house 1"):
+        inspect_main([str(bad), "--max-samples", "50"])
+
+
+def test_a_store_without_its_complete_array_is_named_with_what_to_do(store, tmp_path):
+    bad = tmp_path / "bad.zarr"
+    shutil.copytree(store, bad)
+    shutil.rmtree(bad / "complete")
+    pattern = rf"store {re.escape(str(bad))}: the array `complete` .* is missing.*move this one away and regenerate it"
+    with pytest.raises(SystemExit, match=pattern):
+        inspect_main([str(bad)])
+    with pytest.raises(StoreIntegrityError, match=pattern):
+        data_module(bad).prepare_data()
 
 
 def test_a_corrupt_object_no_reader_reads_is_found_by_verify(store, tmp_path):

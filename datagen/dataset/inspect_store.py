@@ -26,8 +26,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from jsonargparse import ActionYesNo  # noqa: E402
 
-from datagen.dataset.integrity import StoreCheck, StoreIntegrityError, check_store  # noqa: E402
-from datagen.dataset.store import HouseGTCache, complete_shards, open_store, unpack_maps  # noqa: E402
+from datagen.dataset.integrity import ShardIndex, StoreCheck, StoreIntegrityError, check_store  # noqa: E402
+from datagen.dataset.store import HouseGTCache, complete_shards, open_store, read_shard_arrays, unpack_maps  # noqa: E402
 from datagen.explore.frontier import near_frontier_mask  # noqa: E402
 from datagen.stage_cli import stage_parser  # noqa: E402
 from datagen.world.bins import DEFAULT_PARTITION_M, distance_to_bins  # noqa: E402
@@ -39,6 +39,20 @@ def complete_indices(root, shards=None) -> np.ndarray:
     s = int(root.attrs["samples_per_shard"])
     shards = np.asarray(complete_shards(root) if shards is None else shards, dtype=np.int64)
     return (shards[:, None] * s + np.arange(s)[None, :]).reshape(-1)
+
+
+def _picked_samples(root, pick: np.ndarray, names=("maps", "house", "window_rc")) -> dict[str, np.ndarray]:
+    """The rows `pick` of the named arrays, read shard by shard through the named, checked
+    reader (store.read_shard_arrays): a damaged shard is a StoreIntegrityError naming it."""
+    s = int(root.attrs["samples_per_shard"])
+    index = ShardIndex(root)
+    parts: dict[str, list[np.ndarray]] = {name: [] for name in names}
+    for shard in np.unique(pick // s):
+        rows = pick[pick // s == shard] - shard * s
+        arrays = read_shard_arrays(root, index, int(shard), names)
+        for name in names:
+            parts[name].append(arrays[name][rows])
+    return {name: np.concatenate(v) for name, v in parts.items()}
 
 
 def bin_histograms(path: Path, max_samples: int = 200, partition_m=DEFAULT_PARTITION_M, seed: int = 0,
@@ -54,9 +68,9 @@ def bin_histograms(path: Path, max_samples: int = 200, partition_m=DEFAULT_PARTI
     cache = HouseGTCache(root)
     n, s = int(root.attrs["local_size_cells"]), int(root.attrs["samples_per_shard"])
     hist = np.zeros((len(TARGET_CATEGORIES), len(partition_m)), np.int64)
-    maps = unpack_maps(root["maps"].get_orthogonal_selection((pick, slice(None))), n)
-    houses, windows = root["house"].get_orthogonal_selection(pick), root["window_rc"].get_orthogonal_selection((pick, slice(None)))
-    for i, m, h, w in zip(pick, maps, houses, windows):
+    got = _picked_samples(root, pick)
+    maps = unpack_maps(got["maps"], n)
+    for i, m, h, w in zip(pick, maps, got["house"], got["window_rc"]):
         mask = near_frontier_mask(m[1], m[0])
         bins = distance_to_bins(cache.local_gt(h, w, shard=int(i) // s), partition_m)
         for t in range(len(TARGET_CATEGORIES)):
@@ -82,16 +96,17 @@ def sample_grid_png(path: Path, png: Path, rows: int = 4, target: str = "chair",
     pick = np.sort(rng.choice(idx, size=min(rows, len(idx)), replace=False))
     n, s = int(root.attrs["local_size_cells"]), int(root.attrs["samples_per_shard"])
     cache = HouseGTCache(root)
+    got = _picked_samples(root, pick, ("maps", "house", "window_rc", "agent_rc", "step"))
     t = TARGET_CATEGORIES.index(target)
     fig, axes = plt.subplots(len(pick), 3, figsize=(10, 3.3 * len(pick)), squeeze=False, constrained_layout=True)
     cmap = plt.get_cmap("RdYlBu", len(DEFAULT_PARTITION_M))
     for row, i in enumerate(pick):
-        m = unpack_maps(root["maps"][int(i)], n)
-        gt = cache.local_gt(root["house"][int(i)], root["window_rc"][int(i)], shard=int(i) // s)
-        ar = root["agent_rc"][int(i)]
+        m = unpack_maps(got["maps"][row], n)
+        gt = cache.local_gt(got["house"][row], got["window_rc"][row], shard=int(i) // s)
+        ar = got["agent_rc"][row]
         axes[row, 0].imshow(semantic_picture(m), origin="lower")
         axes[row, 0].plot(ar[1], ar[0], "k^", ms=6)
-        axes[row, 0].set_title(f"sample {i}: house {root['house'][int(i)]}, step {root['step'][int(i)]}", fontsize=8)
+        axes[row, 0].set_title(f"sample {i}: house {got['house'][row]}, step {got['step'][row]}", fontsize=8)
         axes[row, 1].imshow(distance_to_bins(gt[t]), origin="lower", cmap=cmap, vmin=-0.5, vmax=len(DEFAULT_PARTITION_M) - 0.5)
         axes[row, 1].set_title(f"GT bins: {target} (red near, blue far)", fontsize=8)
         axes[row, 2].imshow(near_frontier_mask(m[1], m[0]), origin="lower", cmap="gray")
@@ -145,12 +160,20 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     ap.add_argument("--verify", action=ActionYesNo, default=False, help="check every object's CRC-32 against the shard manifests")
     args = ap.parse_args(argv)
     path = Path(args.store)
-    check = check_store(open_store(path), checksums=args.verify, name=args.store)
+    try:
+        check = check_store(open_store(path), checksums=args.verify, name=args.store)
+    except StoreIntegrityError as e:  # the store as a whole (its flags) cannot be read
+        raise SystemExit(f"distnav inspect: {e}") from None
     info = describe(path, check=check)
-    info["bin_histograms_over_B_exp"] = bin_histograms(path, args.max_samples, shards=check.intact)
+    try:  # a shard the size check passed may still not decode, or hold another house
+        info["bin_histograms_over_B_exp"] = bin_histograms(path, args.max_samples, shards=check.intact)
+        png = sample_grid_png(path, Path(args.png), args.rows, args.target, shards=check.intact) if args.png else None
+    except StoreIntegrityError as e:
+        print(json.dumps(info, indent=2))
+        raise SystemExit(f"distnav inspect: {e}") from None
     print(json.dumps(info, indent=2))
-    if args.png is not None:
-        print(sample_grid_png(path, Path(args.png), args.rows, args.target, shards=check.intact))
+    if png is not None:
+        print(png)
     if check.damaged:
         raise SystemExit(f"distnav inspect: {check.error()}")
 

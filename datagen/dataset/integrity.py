@@ -303,6 +303,10 @@ class ShardIndex:
     def flags(self) -> tuple[np.ndarray, dict[int, str]]:
         """The complete flags, and the shards whose flag chunk does not decode (their error)."""
         if self._flags is None:
+            if "complete" not in self.root:
+                raise StoreIntegrityError(
+                    f"store {self.name}: the array `complete` (the shards' flags) is missing, so no shard can be trusted; "
+                    "`distnav data` will not delete a store that holds data: move this one away and regenerate it", self.name)
             with named_read(self, "complete", None):
                 arr = self.root["complete"]
             flags, broken = np.zeros(self.num_shards, bool), {}

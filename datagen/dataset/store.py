@@ -312,6 +312,24 @@ def write_shard(root: zarr.Group, shard: int, samples: dict[str, np.ndarray]) ->
     root["complete"][shard] = True
 
 
+def read_shard_arrays(root: zarr.Group, index: ShardIndex, shard: int, names=("maps", "house", "window_rc"),
+                      check: bool = True) -> dict[str, np.ndarray]:
+    """The rows of one complete shard in the named arrays, each read named (a decode error is
+    a StoreIntegrityError naming store, shard, house and array); with `check`, the shard's
+    objects are first checked against its manifest (presence, sizes) and the `house` rows
+    against the house it records."""
+    s = int(root.attrs["samples_per_shard"])
+    man = index.require_intact(shard) if check else None
+    house = man.house if man is not None else None
+    out = {}
+    for name in names:
+        with named_read(index, name, shard, house):
+            out[name] = root[name][shard * s : (shard + 1) * s]
+    if man is not None and "house" in out and (out["house"] != man.house).any():
+        index.fail(shard, "house", f"holds houses {sorted(set(out['house'].tolist()))}, the manifest records house {man.house}", man.house)
+    return out
+
+
 def pack_map(local_map: np.ndarray) -> np.ndarray:
     return np.packbits(local_map.reshape(-1).astype(bool))
 

@@ -30,8 +30,8 @@ import numpy as np
 import torch
 from torch.utils.data import IterableDataset, get_worker_info
 
-from datagen.dataset.integrity import ShardIndex, check_store, damage_error, named_read
-from datagen.dataset.store import HouseGTCache, layout_of, open_store, unpack_maps
+from datagen.dataset.integrity import ShardIndex, check_store, damage_error
+from datagen.dataset.store import HouseGTCache, layout_of, open_store, read_shard_arrays, unpack_maps
 from datagen.explore.frontier import near_frontier_mask
 from datagen.spec import SPEC
 
@@ -141,18 +141,8 @@ class ShardSamples(IterableDataset):
         si, sh = key
         root = self._root(si)
         idx = self._index[si]
-        s = self.samples_per_shard[si]
-        lo, hi = sh * s, (sh + 1) * s
-        man = idx.require_intact(sh) if self.check_integrity else None
-        house = man.house if man is not None else None
-        with named_read(idx, "maps", sh, house):
-            packed = root["maps"][lo:hi]
-        with named_read(idx, "house", sh, house):
-            houses = root["house"][lo:hi]
-        with named_read(idx, "window_rc", sh, house):
-            windows = root["window_rc"][lo:hi]
-        if man is not None and (houses != man.house).any():
-            idx.fail(sh, "house", f"holds houses {sorted(set(houses.tolist()))}, the manifest records house {man.house}", man.house)
+        arrays = read_shard_arrays(root, idx, sh, check=self.check_integrity)
+        packed, houses, windows = arrays["maps"], arrays["house"], arrays["window_rc"]
         n = int(root.attrs["local_size_cells"])
         maps = unpack_maps(packed, n)
         out = []

@@ -21,8 +21,8 @@ are an ObservationConfig, NavigatorConfig.observation):
   refused with the hint that the frame looks like millimetres.
 Labels are range-checked on their own dtype before the cast to int16 (an int32 65536 must
 not wrap to category 0). Every error is a ValueError naming the field and what was given.
-`check_pose_in_map` refuses a pose outside the mapper's global map (24 m around the start
-by default), before the navigator updates anything.
+`check_pose_in_map` refuses a pose outside the mapper's global map (by default a 24 m
+square centred on the start, +-12 m), before the navigator updates anything.
 """
 
 from __future__ import annotations

@@ -16,12 +16,11 @@ from __future__ import annotations
 
 import os
 import queue
-import threading
-import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from multiprocessing import get_context
 
+from datagen.dataset.lock import worker_init
 from navigator.eval.episodes import EpisodeSpec
 from navigator.eval.runner import EpisodeResult, EvalConfig, _init_worker, iter_house
 
@@ -31,18 +30,13 @@ _POLL_S = 0.1
 _stream = None  # this worker process's queue to the evaluator (set by _init_pool_worker)
 
 
-def _watch_parent(parent_pid: int) -> None:
-    while True:
-        if os.getppid() != parent_pid:
-            os._exit(1)  # orphaned: the evaluator was killed
-        time.sleep(0.5)
-
-
 def _init_pool_worker(stream, parent_pid: int) -> None:
+    """A pool worker: dies with the evaluator (PR_SET_PDEATHSIG on Linux, and a watchdog
+    thread everywhere: datagen.dataset.lock.worker_init), so none is left writing figures."""
     global _stream
+    worker_init(parent_pid)
     _init_worker()
     _stream = stream
-    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True, name="watch-parent").start()
 
 
 def _pool_house(cfg: EvalConfig, seed: int, eps: list[EpisodeSpec], fig: tuple[int, ...], skip) -> list[EpisodeResult]:

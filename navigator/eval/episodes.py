@@ -40,6 +40,7 @@ import numpy as np
 
 from datagen.explore.mapper import MapperConfig
 from datagen.spec import SPEC
+from datagen.stage_cli import check_field_types, require
 from datagen.world.categories import TARGET_CATEGORIES
 from datagen.world.geodesic import findable_distance_maps as findable_gt
 from datagen.world.geodesic import findable_ids, target_distance_maps
@@ -70,19 +71,24 @@ class SuiteConfig:
     min_band_overlap_m: float = 0.1  # a findable goal object reaches this far into the semantic band
 
     def __post_init__(self) -> None:
-        if self.split not in SPLIT_SEEDS:
-            raise ValueError(f"unknown split {self.split!r}; expected one of {list(SPLIT_SEEDS)}")
-        if self.split == "train":
-            raise ValueError("episodes on training houses would not measure unseen environments; use 'test' or 'val'")
-        if self.num_houses < 1 or self.episodes_per_house < 1 or self.first_house < 0:
-            raise ValueError("need num_houses >= 1, episodes_per_house >= 1, first_house >= 0")
-        if self.episodes_per_house > MAX_EPISODES_PER_HOUSE:
-            raise ValueError(f"episodes_per_house must be <= {MAX_EPISODES_PER_HOUSE} (episode ids are house_seed * "
-                             f"{MAX_EPISODES_PER_HOUSE} + index), got {self.episodes_per_house}")
-        if self.success_distance_m <= 0 or self.min_start_margin_m < 0 or self.max_steps < 1:
-            raise ValueError("need success_distance_m > 0, min_start_margin_m >= 0, max_steps >= 1")
-        if self.min_band_overlap_m < 0:
-            raise ValueError(f"min_band_overlap_m must be >= 0, got {self.min_band_overlap_m}")
+        check_field_types(self)  # FieldError naming the field: a bool is no int, NaN no number
+        require(self.split in SPLIT_SEEDS, "split", self.split, f"unknown split {self.split!r}; expected one of {list(SPLIT_SEEDS)}")
+        require(self.split != "train", "split", self.split,
+                "episodes on training houses would not measure unseen environments; use 'test' or 'val'")
+        for name, flag, low in (("first_house", "--first-house", 0), ("num_houses", "--houses", 1),
+                                ("episodes_per_house", "--episodes-per-house", 1), ("max_steps", "--max-steps", 1),
+                                ("seed", "--seed", 0)):
+            value = getattr(self, name)
+            require(value >= low, name, value, f"{name} ({flag}) must be >= {low}, got {value}")
+        require(self.seed < 2**63, "seed", self.seed, f"seed (--seed) must be < 2**63, got {self.seed}")
+        require(self.episodes_per_house <= MAX_EPISODES_PER_HOUSE, "episodes_per_house", self.episodes_per_house,
+                f"episodes_per_house (--episodes-per-house) must be <= {MAX_EPISODES_PER_HOUSE} (episode ids are house_seed * "
+                f"{MAX_EPISODES_PER_HOUSE} + index), got {self.episodes_per_house}")
+        require(self.success_distance_m > 0, "success_distance_m", self.success_distance_m,
+                f"success_distance_m must be > 0, got {self.success_distance_m}")
+        for name in ("min_start_margin_m", "min_band_overlap_m"):
+            value = getattr(self, name)
+            require(value >= 0, name, value, f"{name} must be >= 0, got {value}")
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,7 @@ import numpy as np
 
 from datagen.explore.mapper import MapperConfig
 from datagen.spec import STOP
+from datagen.stage_cli import require
 from datagen.world.camera import Pose
 from datagen.world.simulator import SimConfig, Simulator
 from navigator.agent.config import NavigatorConfig
@@ -72,8 +73,11 @@ class EvalConfig:
         bad = [s for s in self.semantics if s not in SEMANTICS]
         if bad:
             raise ValueError(f"unknown semantics {bad}; expected some of {list(SEMANTICS)}")
-        if self.workers < 1 or self.confusion_every_steps < 1 or self.figures < 0:
-            raise ValueError("need workers >= 1, confusion_every_steps >= 1, figures >= 0")
+        for name, flag, low in (("workers", "--workers", 1), ("confusion_every_steps", "confusion_every_steps", 1),
+                                ("figures", "--figures", 0)):
+            value = getattr(self, name)
+            require(isinstance(value, int) and not isinstance(value, bool) and value >= low, name, value,
+                    f"{name} ({flag}) must be an integer >= {low}, got {value!r}")
         band, suite_band = self.navigator.mapper.semantic_band_m, MapperConfig().semantic_band_m
         if not np.allclose(band, suite_band):
             raise ValueError(
