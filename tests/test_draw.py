@@ -22,7 +22,7 @@ def test_draw_command_writes_png(tmp_path, capsys):
     assert str(path) in capsys.readouterr().out
     # the resolved settings beside the PNGs, readable as --config
     saved = yaml.safe_load((tmp_path / "config.yaml").read_text())
-    assert saved == {"split": "val", "index": 2, "count": 1, "target": "bed", "out": str(tmp_path)}
+    assert saved == {"world": "small", "split": "val", "index": 2, "count": 1, "target": "bed", "overview": False, "out": str(tmp_path)}
 
 
 def test_semantic_picture_colours_each_category():

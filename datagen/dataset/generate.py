@@ -7,11 +7,13 @@
 
 The settings a run resolved are written beside the store, as <out>.config.yaml.
 
-Shard s explores house first_house + s of the split, or floor s of the scans in
-`scenes_dir`: one house per shard, so every house's ground truth is written by exactly
-one worker. A shard holds `episodes_per_shard` episodes from random traversable start
-poses, each `steps_per_episode` steps of RandomExp (or FrontierExp, for a
-`frontier_fraction` of the episodes), with one sample every `sample_every_steps` steps.
+Shard s explores house first_house + s of the split, made by the named world `world`
+(datagen/world/worlds.py; recorded in the store, so a resume with another world is
+refused), or floor s of the scans in `scenes_dir`: one house per shard, so every house's
+ground truth is written by exactly one worker. A shard holds `episodes_per_shard`
+episodes from random traversable start poses, each `steps_per_episode` steps of RandomExp
+(or FrontierExp, for a `frontier_fraction` of the episodes), with one sample every
+`sample_every_steps` steps.
 The ground truth measures to the findable instances of each target (`gt_targets`, see
 datagen.world.geodesic.findable_distance_maps): those the mapper's semantic band can record.
 A shard depends only on (seed, shard index, config), so the dataset is the same bit for
@@ -54,6 +56,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from datagen.dataset.field_help import FIELD_HELP
 from datagen.dataset.lock import (
     BACKENDS,
     RunOptions,
@@ -80,6 +83,7 @@ from datagen.world.scans import load_scan
 from datagen.world.scene import Scene
 from datagen.world.simulator import SimConfig, Simulator
 from datagen.world.topdown import TopDownMaps, compute_topdown
+from datagen.world.worlds import DEFAULT_WORLD, WORLDS, world_config
 
 GT_TARGETS = ("findable", "all")
 
@@ -88,6 +92,7 @@ GT_TARGETS = ("findable", "all")
 class DataGenConfig:
     """Everything that decides the content of a dataset (recorded in the store)."""
 
+    world: str = DEFAULT_WORLD  # the named world (datagen/world/worlds.py) whose houses the shards explore
     split: str = "train"
     first_house: int = 0  # shard s explores house first_house + s of the split
     num_shards: int = 600  # 600 houses x 2 episodes x 25 samples = 30,000 samples
@@ -110,6 +115,9 @@ class DataGenConfig:
 
     def __post_init__(self) -> None:
         check_field_types(self)  # types first, so that no comparison below meets a None or a str
+        require(self.world in WORLDS, "world", self.world, f"unknown world {self.world!r}; expected one of {list(WORLDS)}")
+        require(not self.scenes_dir or self.world == DEFAULT_WORLD, "world", self.world,
+                f"world names the procedural houses; with scenes_dir ({self.scenes_dir}) leave it at {DEFAULT_WORLD!r}, got {self.world!r}")
         require(self.split in SPLIT_SEEDS, "split", self.split, f"split must be one of {list(SPLIT_SEEDS)}, got {self.split!r}")
         for name in ("num_shards", "episodes_per_shard", "steps_per_episode", "sample_every_steps"):
             require(getattr(self, name) >= 1, name, getattr(self, name), f"{name} must be >= 1, got {getattr(self, name)}")
@@ -165,12 +173,12 @@ def scan_floors(scenes_dir: str) -> tuple[tuple[str, int], ...]:
 
 
 def load_house(cfg: DataGenConfig, shard: int) -> tuple[int, Scene, TopDownMaps]:
-    """(house key, scene, top-down maps) of a shard: a procedural seed, or a scan floor's
-    index in `scan_floors`."""
+    """(house key, scene, top-down maps) of a shard: a procedural seed (its house made by
+    the world `cfg.world`), or a scan floor's index in `scan_floors`."""
     index = cfg.first_house + shard
     if not cfg.scenes_dir:
         seed = house_seed(cfg.split, index)
-        return (seed, *generate_house_with_topdown(seed))
+        return (seed, *generate_house_with_topdown(seed, world_config(cfg.world)))
     path, floor = scan_floors(cfg.scenes_dir)[index]
     scene = load_scan(path)[floor]
     td = compute_topdown(scene)
@@ -193,7 +201,7 @@ class ShardResult:
 
 # The version of the sampling procedure (policies, planner, mapper): a store made by another
 # version is never resumed, since its shards would mix two procedures.
-DATAGEN_VERSION = "4"
+DATAGEN_VERSION = "5"
 
 # Data generation replans the FMM field at most every 8 steps unless the map changes
 # within reach (see PlannerConfig.replan_every_steps): exploration only needs coverage,
@@ -342,24 +350,6 @@ def run(out: Path, cfg: DataGenConfig, workers: int = 1, backend: str = "local",
                 bar.update(cfg.samples_per_shard)
         bar.close()
         return summarize(out, time.perf_counter() - t0, len(todo), steps)
-
-
-# the help of each DataGenConfig field on the command line, with its unit
-FIELD_HELP = {
-    "split": "procedural house split (seed range) the shards explore",
-    "first_house": "shard s explores house first_house + s of the split (an index, not a seed)",
-    "num_shards": "shards = houses (or scan floors), one worker each",
-    "episodes_per_shard": "exploration episodes per house, each from a random traversable start pose",
-    "steps_per_episode": "agent steps (actions) per episode",
-    "sample_every_steps": "K: one sample every K steps",
-    "frontier_fraction": "share (0-1) of the episodes driven by FrontierExp instead of RandomExp",
-    "semantic_mode": "semantic frames of the simulator: gt (per-face labels) or detector (simulated detector)",
-    "collision": "what a blocked MOVE_FORWARD does (datagen.world.simulator)",
-    "seed": "the random seed of the episodes (start poses, policies); the houses are fixed by split and index",
-    "gt_targets": "ground-truth sources: findable (instances in the mapper's semantic band) or all",
-    "min_band_overlap_m": "metres an instance must reach into the semantic band to be findable",
-    "scenes_dir": "a folder of imported scans to explore instead of procedural houses (one shard per floor)",
-}
 
 
 def config_path(store: str | Path) -> Path:

@@ -1,6 +1,6 @@
 """World benchmark: houses per second, top-down rasterisation, ground truth for 6 targets.
 
-    distnav bench world [--houses 40] [--out data/bench/world]    # = python -m datagen.world.bench_world
+    distnav bench world [--world small] [--houses 40] [--out data/bench/world]    # = python -m datagen.world.bench_world
 
 Prints one line per figure (reports/ records them). Ground truth is timed twice: on the
 house's own grid (its bounds + 0.5 m) and on a full 24 m x 24 m (480 x 480) global map
@@ -16,7 +16,8 @@ import numpy as np
 from datagen.stage_cli import save_results, stage_parser
 from datagen.world.geodesic import target_distance_maps
 from datagen.world.houses import generate_house, house_seed
-from datagen.world.topdown import GridSpec, TopDownConfig, compute_topdown
+from datagen.world.topdown import GridSpec, compute_topdown
+from datagen.world.worlds import DEFAULT_WORLD, WORLDS, world_config
 
 
 def _best_of(fn, repeats: int) -> tuple[float, object]:
@@ -30,22 +31,29 @@ def _best_of(fn, repeats: int) -> tuple[float, object]:
 
 def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     ap = stage_parser(__doc__, prog)
+    ap.add_argument("--world", type=str, default=DEFAULT_WORLD, help=f"the named world timed (datagen/world/worlds.py), one of {list(WORLDS)}")
     ap.add_argument("--houses", type=int, default=40, help="train houses generated and timed")
     ap.add_argument("--repeats", type=int, default=3, help="timings of the largest house; the best counts")
     ap.add_argument("--out", type=str, default="data/bench/world", help="folder of results.json and config.yaml")
     args = ap.parse_args(argv)
-    res: dict[str, float] = {}
+    if args.world not in WORLDS:
+        ap.error(f"--world: unknown world {args.world!r}; expected one of {list(WORLDS)}")
+    if args.houses < 1 or args.repeats < 1:
+        ap.error(f"--houses and --repeats must be >= 1, got {args.houses}, {args.repeats}")
+    world = world_config(args.world)
+    res: dict[str, float | str] = {"world": args.world}
 
     t0 = time.perf_counter()
-    scenes = [generate_house(house_seed("train", i)) for i in range(args.houses)]
+    scenes = [generate_house(house_seed("train", i), world) for i in range(args.houses)]
     gen_s = time.perf_counter() - t0
     faces = np.mean([len(s.mesh.faces) for s in scenes])
-    res.update(houses_per_s=args.houses / gen_s, ms_per_house=1000 * gen_s / args.houses, mean_faces=float(faces))
-    print(f"houses generated (plan, furniture, mesh, validity check): {args.houses / gen_s:.1f} houses/s "
-          f"({1000 * gen_s / args.houses:.1f} ms/house, mean {faces:.0f} faces)")
+    rooms = np.mean([len(s.rooms) for s in scenes])
+    res.update(houses_per_s=args.houses / gen_s, ms_per_house=1000 * gen_s / args.houses, mean_faces=float(faces), mean_rooms=float(rooms))
+    print(f"world {args.world!r}: houses generated (plan, furniture, mesh, validity check): {args.houses / gen_s:.1f} houses/s "
+          f"({1000 * gen_s / args.houses:.1f} ms/house, mean {rooms:.1f} rooms, {faces:.0f} faces)")
 
     big = max(scenes, key=lambda s: float(np.prod(s.bounds_m[1, :2] - s.bounds_m[0, :2])))
-    cfg = TopDownConfig()
+    cfg = world.topdown
     ext = big.bounds_m[1, :2] - big.bounds_m[0, :2]
     t_td, td = _best_of(lambda: compute_topdown(big, cfg), args.repeats)
     print(f"top-down rasterisation, largest house ({ext[0]:.1f} x {ext[1]:.1f} m, grid {td.grid.shape}, "

@@ -12,16 +12,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from datagen.world.categories import SEMANTIC_CATEGORIES
 from datagen.world.furniture import sample_size
 from datagen.world.placement import OPPOSITE, WALL_YAW_DEG, RoomPlacer
 from datagen.world.scene import SceneObject
 
+RECIPE_SETS = ("small", "mp3d")
+
 
 @dataclass(frozen=True)
 class FurnishConfig:
+    """How rooms are furnished. `recipes` "small": the recipes below, in plan order;
+    "mp3d": datagen/world/furnish_mp3d.py (more room types, densities per room type, the
+    main rooms first and at most `max_per_house` instances of a category per house)."""
+
     door_clearance_m: float = 0.9  # kept free on both sides of every opening
     clutter_probability: float = 0.2  # per room: one object somewhere it does not belong
     attempts: int = 30  # rejection-sampling tries per object
+    recipes: str = "small"
+    clutter_by_room: tuple[tuple[str, float], ...] = ()  # (room type, probability): overrides
+    max_per_house: tuple[tuple[str, int], ...] = ()  # (semantic category, most instances per house)
 
     def __post_init__(self) -> None:
         if self.door_clearance_m < 0:
@@ -30,21 +40,34 @@ class FurnishConfig:
             raise ValueError(f"clutter_probability must be a probability, got {self.clutter_probability}")
         if self.attempts < 1:
             raise ValueError(f"attempts must be >= 1, got {self.attempts}")
+        if self.recipes not in RECIPE_SETS:
+            raise ValueError(f"recipes must be one of {RECIPE_SETS}, got {self.recipes!r}")
+        for room, p in self.clutter_by_room:
+            if not 0 <= p <= 1:
+                raise ValueError(f"clutter_by_room[{room!r}] must be a probability, got {p}")
+        for category, most in self.max_per_house:
+            if category not in SEMANTIC_CATEGORIES:
+                raise ValueError(f"max_per_house names {category!r}, not one of {list(SEMANTIC_CATEGORIES)}")
+            if most < 0:
+                raise ValueError(f"max_per_house[{category!r}] must be >= 0, got {most}")
 
 
 SMALL_ON_TABLE = {"vase": 0.4, "cup": 0.35, "bottle": 0.3, "book": 0.15}
 SMALL_ON_SHELF = {"book": 0.9, "vase": 0.35, "clock": 0.3, "small_plant": 0.2}
 
 
-def _along(obj: SceneObject, side: str) -> float:
+def along_wall(obj: SceneObject, side: str) -> float:
+    """An object's position along the wall of the given side (x on S/N walls, y on W/E)."""
     return obj.position_m[0] if side in "SN" else obj.position_m[1]
 
 
-def _side_of(obj: SceneObject) -> str:
+def side_of(obj: SceneObject) -> str:
+    """The wall ("S", "N", "W", "E") an object's back is turned to, by its yaw."""
     return min(WALL_YAW_DEG, key=lambda s: abs(((obj.yaw_deg - WALL_YAW_DEG[s]) + 180) % 360 - 180))
 
 
-def _p(pl: RoomPlacer, prob: float) -> bool:
+def chance(pl: RoomPlacer, prob: float) -> bool:
+    """True with probability prob, from the room's generator stream."""
     return pl.rng.random() < prob
 
 
@@ -69,7 +92,7 @@ def dining_set(pl: RoomPlacer, center_xy, max_len_m: float, chair_p: float = 0.8
     seats += [(None, -1, -90.0), (None, 1, 90.0)]  # the two ends
     for lx, sign, face in seats:
         prob = chair_p if lx is not None else chair_p * 0.5
-        if not _p(pl, prob):
+        if not chance(pl, prob):
             continue
         csize = sample_size("chair", pl.rng)
         gap = float(pl.rng.uniform(-0.1, 0.2))  # partly tucked under the table or pulled out
@@ -79,7 +102,7 @@ def dining_set(pl: RoomPlacer, center_xy, max_len_m: float, chair_p: float = 0.8
             local = (lx, sign * (D / 2 + csize[1] / 2 + gap))
         xy = (t.position_m[0] + c * local[0] - s * local[1], t.position_m[1] + s * local[0] + c * local[1])
         cyaw = t.yaw_deg + face + float(pl.rng.normal(0, 12))
-        if pl.fits(xy, cyaw, csize, 0.02, ignore={table}):
+        if pl.allows("chair") and pl.fits(xy, cyaw, csize, 0.02, ignore={table}):
             pl.add("chair", (*xy, 0.0), cyaw, csize)
     pl.maybe_on_top(table, SMALL_ON_TABLE, 2)
     return table
@@ -95,9 +118,9 @@ def desk_set(pl: RoomPlacer, chair_p: float = 0.9, monitor_p: float = 0.4) -> No
     off = d.size_m[1] / 2 + csize[1] / 2 + float(pl.rng.uniform(-0.1, 0.15))
     xy = (d.position_m[0] - np.sin(rot) * off, d.position_m[1] + np.cos(rot) * off)
     cyaw = d.yaw_deg + 180.0 + float(pl.rng.normal(0, 15))
-    if _p(pl, chair_p) and pl.fits(xy, cyaw, csize, 0.02, ignore={desk}):
+    if chance(pl, chair_p) and pl.allows("chair") and pl.fits(xy, cyaw, csize, 0.02, ignore={desk}):
         pl.add("chair", (*xy, 0.0), cyaw, csize)
-    if _p(pl, monitor_p):
+    if chance(pl, monitor_p):
         pl.on_top(desk, "monitor")
     pl.maybe_on_top(desk, {"book": 0.4, "cup": 0.3, "bottle": 0.15, "small_plant": 0.1}, 2)
 
@@ -109,10 +132,10 @@ def shelf(pl: RoomPlacer, kind: str = "shelf") -> None:
 
 
 def living_room(pl: RoomPlacer) -> None:
-    couch = pl.against_wall("couch") if _p(pl, 0.9) else None
+    couch = pl.against_wall("couch") if chance(pl, 0.9) else None
     if couch is not None:
-        side = _side_of(pl.objects[couch])
-        opp, along = OPPOSITE[side], _along(pl.objects[couch], side)
+        side = side_of(pl.objects[couch])
+        opp, along = OPPOSITE[side], along_wall(pl.objects[couch], side)
         r = pl.rng.random()
         if r < 0.9:  # the tv faces the couch: on a stand, else on the wall, else anywhere
             stand = pl.against_wall("tv_stand", opp, along) if r < 0.6 else None
@@ -123,7 +146,7 @@ def living_room(pl: RoomPlacer) -> None:
                 stand = pl.against_wall("tv_stand")
                 if stand is not None:
                     pl.on_top(stand, "tv")
-        if _p(pl, 0.6):  # coffee table in front of the couch
+        if chance(pl, 0.6):  # coffee table in front of the couch
             c = pl.objects[couch]
             rot = np.deg2rad(c.yaw_deg)
             off = c.size_m[1] / 2 + 0.45
@@ -131,27 +154,27 @@ def living_room(pl: RoomPlacer) -> None:
             ct = pl.anywhere("coffee_table", None, center, 0.1, c.yaw_deg, margin_m=0.3)
             if ct is not None:
                 pl.maybe_on_top(ct, {"vase": 0.3, "cup": 0.3, "book": 0.3, "bottle": 0.1}, 2)
-    elif _p(pl, 0.4):
+    elif chance(pl, 0.4):
         stand = pl.against_wall("tv_stand")
         if stand is not None:
             pl.on_top(stand, "tv")
-    if _p(pl, 0.35):
+    if chance(pl, 0.35):
         pl.against_wall("armchair")
-    if _p(pl, 0.55):
+    if chance(pl, 0.55):
         pl.in_corner("potted_plant")
-    if _p(pl, 0.4):
+    if chance(pl, 0.4):
         shelf(pl)
-    if _p(pl, 0.3):
+    if chance(pl, 0.3):
         st = pl.against_wall("side_table")
         if st is not None:
             pl.maybe_on_top(st, {"vase": 0.4, "small_plant": 0.3, "clock": 0.2, "book": 0.2}, 1)
-    if _p(pl, 0.2):
+    if chance(pl, 0.2):
         pl.on_wall("wall_clock", float(pl.rng.uniform(1.7, 2.0)))
-    if (pl.x1 - pl.x0) * (pl.y1 - pl.y0) > 20 and _p(pl, 0.2):
+    if (pl.x1 - pl.x0) * (pl.y1 - pl.y0) > 20 and chance(pl, 0.2):
         dining_set(pl, ((pl.x0 + pl.x1) / 2, (pl.y0 + pl.y1) / 2), 1.4)
 
 
-def _run_along_walls(pl: RoomPlacer, modules: list[str]) -> dict[str, int]:
+def run_along_walls(pl: RoomPlacer, modules: list[str]) -> dict[str, int]:
     """Kitchen modules side by side with their backs to the walls: each slides along the
     current wall until it fits, and the run turns to the next wall when one is full."""
     sides = list(pl.rng.permutation(list(WALL_YAW_DEG)))
@@ -168,7 +191,7 @@ def _run_along_walls(pl: RoomPlacer, modules: list[str]) -> dict[str, int]:
                 size[0] = float(np.clip(hi - pos - 0.05, 0.6, size[0]))
             while pos + size[0] <= hi:
                 xy = pl.wall_pose(side, pos + size[0] / 2, size[1])
-                if pl.fits(xy, WALL_YAW_DEG[side], size, 0.0):
+                if pl.allows(kind) and pl.fits(xy, WALL_YAW_DEG[side], size, 0.0):
                     placed.setdefault(kind, pl.add(kind, (*xy, 0.0), WALL_YAW_DEG[side], tuple(size)))
                     pos += size[0] + 0.005
                     break
@@ -182,101 +205,101 @@ def _run_along_walls(pl: RoomPlacer, modules: list[str]) -> dict[str, int]:
 
 def kitchen(pl: RoomPlacer) -> None:
     modules = ["counter"]
-    if _p(pl, 0.9):
+    if chance(pl, 0.9):
         modules.insert(int(pl.rng.integers(0, 2)), "oven")
         modules.append("counter")
-    if _p(pl, 0.9):
-        modules.insert(0 if _p(pl, 0.5) else len(modules), "refrigerator")
-    placed = _run_along_walls(pl, modules)
+    if chance(pl, 0.9):
+        modules.insert(0 if chance(pl, 0.5) else len(modules), "refrigerator")
+    placed = run_along_walls(pl, modules)
     counters = [o.object_id for o in pl.objects if o.kind == "counter" and o.room_id == pl.room_id]
-    if counters and _p(pl, 0.92):
+    if counters and chance(pl, 0.92):
         pl.on_top(counters[0], "kitchen_sink")
     for c in counters:
         pl.maybe_on_top(c, {"cup": 0.5, "bottle": 0.5, "small_plant": 0.1, "vase": 0.05}, 3)
-    if "refrigerator" not in placed and _p(pl, 0.5):
+    if "refrigerator" not in placed and chance(pl, 0.5):
         pl.against_wall("refrigerator")
-    if (pl.x1 - pl.x0) * (pl.y1 - pl.y0) > 10 and _p(pl, 0.35):
+    if (pl.x1 - pl.x0) * (pl.y1 - pl.y0) > 10 and chance(pl, 0.35):
         dining_set(pl, ((pl.x0 + pl.x1) / 2, (pl.y0 + pl.y1) / 2), 1.3, 0.7)
 
 
 def dining_room(pl: RoomPlacer) -> None:
-    if _p(pl, 0.95):
+    if chance(pl, 0.95):
         dining_set(pl, ((pl.x0 + pl.x1) / 2, (pl.y0 + pl.y1) / 2), 2.0)
-    if _p(pl, 0.4):
+    if chance(pl, 0.4):
         pl.in_corner("potted_plant")
-    if _p(pl, 0.4):
+    if chance(pl, 0.4):
         cab = pl.against_wall("cabinet")
         if cab is not None:
             pl.maybe_on_top(cab, {"vase": 0.4, "clock": 0.3, "bottle": 0.3, "book": 0.2}, 2)
-    if _p(pl, 0.2):
+    if chance(pl, 0.2):
         pl.on_wall("wall_clock", float(pl.rng.uniform(1.7, 2.0)))
 
 
 def bedroom(pl: RoomPlacer) -> None:
-    bed = pl.against_wall("bed", jitter_m=0.5) if _p(pl, 0.97) else None
+    bed = pl.against_wall("bed", jitter_m=0.5) if chance(pl, 0.97) else None
     if bed is not None:
         b = pl.objects[bed]
-        side = _side_of(b)
-        along = _along(b, side)
+        side = side_of(b)
+        along = along_wall(b, side)
         for sign in (-1, 1):
-            if _p(pl, 0.75):
+            if chance(pl, 0.75):
                 ns_size = sample_size("nightstand", pl.rng)
                 a = along + sign * (b.size_m[0] / 2 + ns_size[0] / 2 + 0.05)
                 ns = pl.against_wall("nightstand", side, a, ns_size, jitter_m=0.02)
                 if ns is not None:
                     pl.maybe_on_top(ns, {"book": 0.35, "clock": 0.3, "cup": 0.15, "bottle": 0.1, "small_plant": 0.1}, 1)
-    if _p(pl, 0.6):
+    if chance(pl, 0.6):
         pl.against_wall("wardrobe")
-    if _p(pl, 0.35):
+    if chance(pl, 0.35):
         dr = pl.against_wall("dresser")
         if dr is not None:
-            if _p(pl, 0.35):
+            if chance(pl, 0.35):
                 pl.on_top(dr, "tv")
             pl.maybe_on_top(dr, {"vase": 0.2, "book": 0.2, "clock": 0.15}, 1)
-    if _p(pl, 0.25):
+    if chance(pl, 0.25):
         desk_set(pl, 0.85, 0.2)
-    if _p(pl, 0.2):
+    if chance(pl, 0.2):
         pl.in_corner("potted_plant")
-    if _p(pl, 0.06):
+    if chance(pl, 0.06):
         pl.on_wall("tv", float(pl.rng.uniform(0.9, 1.3)))
 
 
 def bathroom(pl: RoomPlacer) -> None:
-    if _p(pl, 0.95):
+    if chance(pl, 0.95):
         pl.against_wall("toilet")
-    if _p(pl, 0.9):
+    if chance(pl, 0.9):
         van = pl.against_wall("vanity")
         if van is not None:
-            if _p(pl, 0.95):
+            if chance(pl, 0.95):
                 pl.on_top(van, "bathroom_sink")
             pl.maybe_on_top(van, {"bottle": 0.5, "cup": 0.2, "small_plant": 0.1}, 2)
-    if _p(pl, 0.5):
+    if chance(pl, 0.5):
         pl.against_wall("bathtub")
 
 
 def office(pl: RoomPlacer) -> None:
-    if _p(pl, 0.95):
+    if chance(pl, 0.95):
         desk_set(pl)
-    if _p(pl, 0.7):
+    if chance(pl, 0.7):
         shelf(pl)
-    if _p(pl, 0.4):
+    if chance(pl, 0.4):
         pl.in_corner("potted_plant")
-    if _p(pl, 0.15):
+    if chance(pl, 0.15):
         pl.against_wall("couch")
-    if _p(pl, 0.3):
+    if chance(pl, 0.3):
         pl.against_wall("cabinet")
-    if _p(pl, 0.2):
+    if chance(pl, 0.2):
         pl.on_wall("wall_clock", float(pl.rng.uniform(1.7, 2.0)))
 
 
 def corridor(pl: RoomPlacer) -> None:
-    if _p(pl, 0.25):
+    if chance(pl, 0.25):
         pl.in_corner("potted_plant")
-    if _p(pl, 0.25):
+    if chance(pl, 0.25):
         cab = pl.against_wall("cabinet", size_m=(1.0, 0.35, 0.85))
         if cab is not None:
             pl.maybe_on_top(cab, {"vase": 0.4, "clock": 0.3, "book": 0.2}, 1)
-    if _p(pl, 0.1):
+    if chance(pl, 0.1):
         pl.on_wall("wall_clock", float(pl.rng.uniform(1.7, 2.0)))
 
 

@@ -62,6 +62,11 @@ KINDS: dict[str, KindSpec] = {
     "bathtub": KindSpec(None, (1.5, 1.8), (0.7, 0.8), (0.5, 0.6), "box"),
     "vanity": KindSpec(None, (0.6, 1.0), (0.45, 0.55), (0.78, 0.85), "box", (1.0,)),
     "shelf": KindSpec(None, (0.7, 1.2), (0.28, 0.36), (1.6, 2.0), "shelf", (0.25, 0.5, 0.75, 1.0)),
+    # laundry, entry and storage rooms of the Matterport3D-scale world
+    "washer": KindSpec(None, (0.6, 0.62), (0.6, 0.65), (0.85, 0.9), "box"),
+    "dryer": KindSpec(None, (0.6, 0.62), (0.6, 0.65), (0.85, 0.9), "box"),
+    "bench": KindSpec(None, (0.9, 1.3), (0.35, 0.45), (0.45, 0.5), "table", (1.0,)),
+    "storage_box": KindSpec(None, (0.4, 0.7), (0.3, 0.5), (0.3, 0.6), "box", (1.0,)),
 }
 
 

@@ -18,15 +18,18 @@ import numpy as np
 
 from datagen.world.categories import LABEL_CEILING, LABEL_FLOOR, LABEL_WALL, TARGET_CATEGORIES
 from datagen.world.furnish import FurnishConfig, furnish_room
+from datagen.world.furnish_mp3d import furnish_rooms
 from datagen.world.furniture import build as build_object
 from datagen.world.geodesic import is_reachable, target_sources
 from datagen.world.geometry import MeshBuilder
 from datagen.world.layout import Plan, PlanConfig, make_plan
+from datagen.world.outline import OutlineConfig
 from datagen.world.placement import RoomPlacer
 from datagen.world.scene import Door, Room, Scene, SceneObject
 from datagen.world.topdown import TopDownConfig, TopDownMaps, compute_topdown
+from datagen.world.zoning import make_zoned_plan
 
-GENERATOR_VERSION = "1"
+GENERATOR_VERSION = "2"
 # Disjoint seed ranges per split: house i of a split has seed start + i.
 SPLIT_SEEDS: dict[str, tuple[int, int]] = {
     "train": (0, 1_000_000),
@@ -37,6 +40,15 @@ SPLIT_SEEDS: dict[str, tuple[int, int]] = {
 
 @dataclass(frozen=True)
 class HouseConfig:
+    """One world of the procedural generator (datagen/world/worlds.py names them).
+
+    `outline` None: the small world's plans (datagen/world/layout.py, one rectangle);
+    given: zoned plans with rect, L, U and T outlines (datagen/world/zoning.py), which read
+    of `plan` the room counts, the extent, the corridor, wall, door and passage sizes and
+    the passage and loop probabilities (the room shapes are theirs). A house of any world
+    but `small` records in its meta `world` (the name), `outline` (its kind), `room_types`
+    and `room_zones` ("pub", "svc", "priv"; "" in unzoned plans), one per room."""
+
     plan: PlanConfig = field(default_factory=PlanConfig)
     furnish: FurnishConfig = field(default_factory=FurnishConfig)
     topdown: TopDownConfig = field(default_factory=TopDownConfig)
@@ -44,8 +56,12 @@ class HouseConfig:
     max_island_m2: float = 0.5  # free floor cut off from the main piece, at most this much
     furnish_tries: int = 8  # refurnish this often before drawing a new plan
     plan_tries: int = 20
+    name: str = "small"  # the world's name (recorded in the meta of every world but small)
+    outline: OutlineConfig | None = None
 
     def __post_init__(self) -> None:
+        if not self.name or not self.name.isidentifier():
+            raise ValueError(f"name must be a short identifier, got {self.name!r}")
         if not 0 <= self.min_targets <= len(TARGET_CATEGORIES):
             raise ValueError(f"min_targets must be in 0..{len(TARGET_CATEGORIES)}, got {self.min_targets}")
         if self.max_island_m2 < 0:
@@ -100,8 +116,14 @@ def build_structure(plan: Plan, builder: MeshBuilder) -> None:
     """Floor slab, ceiling, walls with their openings cut out, lintels over doors."""
     t, H = plan.wall_thickness_m, plan.wall_height_m
     W, D = plan.width_m, plan.depth_m
-    builder.add_box((W / 2, D / 2, -0.025), (W + t, D + t, 0.05), LABEL_FLOOR)
-    builder.add_box((W / 2, D / 2, H + 0.025), (W + t, D + t, 0.05), LABEL_CEILING)
+    if plan.outline_rects is None:
+        builder.add_box((W / 2, D / 2, -0.025), (W + t, D + t, 0.05), LABEL_FLOOR)
+        builder.add_box((W / 2, D / 2, H + 0.025), (W + t, D + t, 0.05), LABEL_CEILING)
+    else:  # an L, U or T outline: slab and ceiling only under its parts
+        for x0, y0, x1, y1 in plan.outline_rects:
+            cx, cy, sx, sy = (x0 + x1) / 2, (y0 + y1) / 2, x1 - x0 + t, y1 - y0 + t
+            builder.add_box((cx, cy, -0.025), (sx, sy, 0.05), LABEL_FLOOR)
+            builder.add_box((cx, cy, H + 0.025), (sx, sy, 0.05), LABEL_CEILING)
     lines: dict[tuple[str, float], list[tuple[float, float]]] = {}
     for r in plan.rooms:
         for axis, line, lo, hi in (("x", r.y0, r.x0, r.x1), ("x", r.y1, r.x0, r.x1), ("y", r.x0, r.y0, r.y1), ("y", r.x1, r.y0, r.y1)):
@@ -154,9 +176,12 @@ def _keepouts(plan: Plan, clearance_m: float) -> list[tuple[float, float, float,
 
 
 def furnish(plan: Plan, rng: np.random.Generator, cfg: FurnishConfig) -> list[SceneObject]:
-    objects: list[SceneObject] = []
     keepouts = _keepouts(plan, cfg.door_clearance_m)
     t = plan.wall_thickness_m
+    if cfg.recipes == "mp3d":
+        rects = [(r.x0 + t / 2, r.y0 + t / 2, r.x1 - t / 2, r.y1 - t / 2) for r in plan.rooms]
+        return furnish_rooms([r.room_type for r in plan.rooms], rects, keepouts, rng, cfg)
+    objects: list[SceneObject] = []
     for i, r in enumerate(plan.rooms):
         rect = (r.x0 + t / 2, r.y0 + t / 2, r.x1 - t / 2, r.y1 - t / 2)
         furnish_room(RoomPlacer(i, rect, keepouts, objects, rng, cfg.attempts), r.room_type, cfg)
@@ -191,6 +216,19 @@ def check_house(scene: Scene, topdown: TopDownMaps, cfg: HouseConfig) -> str | N
     return None
 
 
+def _world_meta(plan: Plan, cfg: HouseConfig) -> dict:
+    """What a house of another world than `small` records besides (the small world's meta
+    stays as it was): the world's name, the outline's kind, the room types and zones."""
+    if cfg.name == "small" and plan.outline_kind is None:
+        return {}
+    return {
+        "world": cfg.name,
+        "outline": plan.outline_kind or "rect",
+        "room_types": [r.room_type for r in plan.rooms],
+        "room_zones": [r.zone for r in plan.rooms],
+    }
+
+
 def generate_house_with_topdown(seed: int, cfg: HouseConfig | None = None) -> tuple[Scene, TopDownMaps]:
     """The house of a seed and its top-down maps (computed anyway for the checks)."""
     cfg = cfg or HouseConfig()
@@ -198,7 +236,7 @@ def generate_house_with_topdown(seed: int, cfg: HouseConfig | None = None) -> tu
     split = split_of_seed(seed)
     reasons = []
     for plan_try in range(cfg.plan_tries):
-        plan = make_plan(rng, cfg.plan)
+        plan = make_plan(rng, cfg.plan) if cfg.outline is None else make_zoned_plan(rng, cfg.plan, cfg.outline)
         for furnish_try in range(cfg.furnish_tries):
             objects = furnish(plan, rng, cfg.furnish)
             meta = {
@@ -206,6 +244,7 @@ def generate_house_with_topdown(seed: int, cfg: HouseConfig | None = None) -> tu
                 "split": split, "wall_height_m": plan.wall_height_m, "size_m": [plan.width_m, plan.depth_m],
                 "tries": plan_try * cfg.furnish_tries + furnish_try + 1,
             }
+            meta.update(_world_meta(plan, cfg))
             scene = assemble(f"{split}-{seed}", plan, objects, meta)
             topdown = compute_topdown(scene, cfg.topdown)
             why = check_house(scene, topdown, cfg)

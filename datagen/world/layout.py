@@ -71,6 +71,8 @@ class PlanRoom:
     y0: float
     x1: float
     y1: float
+    zone: str = ""  # zoned plans: "pub", "svc" or "priv" (see datagen/world/zoning.py)
+    suite: int = -1  # zoned plans: the bedroom suite the room belongs to (-1: none)
 
     @property
     def width(self) -> float:
@@ -102,6 +104,11 @@ class Plan:
     wall_thickness_m: float
     rooms: list[PlanRoom]
     openings: list[Opening] = field(default_factory=list)
+    # Zoned plans (datagen/world/zoning.py): the outline's kind ("rect", "L", "U", "T") and
+    # the non-overlapping rectangles (x0, y0, x1, y1) it is made of. None: the whole
+    # width x depth rectangle, as in the small world.
+    outline_kind: str | None = None
+    outline_rects: list[tuple[float, float, float, float]] | None = None
 
 
 def room_programme(n_rooms: int, corridor: bool, rng: np.random.Generator) -> list[str]:
@@ -231,7 +238,7 @@ def _partition(types: list[str], rng: np.random.Generator, cfg: PlanConfig) -> t
     return width, depth, rooms
 
 
-def _shared_edge(a: PlanRoom, b: PlanRoom, eps: float = 1e-6):
+def shared_edge(a: PlanRoom, b: PlanRoom, eps: float = 1e-6):
     """(axis, line, lo, hi) of the wall segment two rooms share, or None."""
     for first, second in ((a, b), (b, a)):
         if abs(first.x1 - second.x0) < eps:  # a wall at x = const, running along y
@@ -258,10 +265,10 @@ def _link_weight(ta: str, tb: str) -> float:
     return w
 
 
-def _make_opening(i, j, edge, rooms, rng, cfg, wall_t, height) -> Opening | None:
+def make_opening(i, j, edge, rooms, rng, cfg, wall_t, height, open_plan=OPEN_PLAN) -> Opening | None:
     axis, line, lo, hi = edge
     ta, tb = rooms[i].room_type, rooms[j].room_type
-    passage = ta in OPEN_PLAN and tb in OPEN_PLAN and rng.random() < cfg.passage_probability
+    passage = ta in open_plan and tb in open_plan and rng.random() < cfg.passage_probability
     margin = wall_t / 2 + 0.15
     room_m = hi - lo - 2 * margin
     if passage:
@@ -308,7 +315,7 @@ def _connect(plan: Plan, rng: np.random.Generator, cfg: PlanConfig) -> bool:
     edges = []
     for i in range(len(rooms)):
         for j in range(i + 1, len(rooms)):
-            e = _shared_edge(rooms[i], rooms[j])
+            e = shared_edge(rooms[i], rooms[j])
             if e is not None and e[3] - e[2] >= cfg.door_width_m[0] + cfg.wall_thickness_m + 0.3:
                 w = _link_weight(rooms[i].room_type, rooms[j].room_type) + rng.uniform(0, 0.5)
                 edges.append((w, i, j, e))
@@ -324,7 +331,7 @@ def _connect(plan: Plan, rng: np.random.Generator, cfg: PlanConfig) -> bool:
     used = set()
     for _w, i, j, e in edges:
         if find(i) != find(j):
-            op = _make_opening(i, j, e, rooms, rng, cfg, plan.wall_thickness_m, plan.wall_height_m)
+            op = make_opening(i, j, e, rooms, rng, cfg, plan.wall_thickness_m, plan.wall_height_m)
             if op is None:
                 continue
             parent[find(i)] = find(j)
@@ -335,7 +342,7 @@ def _connect(plan: Plan, rng: np.random.Generator, cfg: PlanConfig) -> bool:
     for _w, i, j, e in edges:
         bath = "bathroom" in (rooms[i].room_type, rooms[j].room_type)
         if (i, j) not in used and not bath and rng.random() < cfg.extra_opening_probability:
-            op = _make_opening(i, j, e, rooms, rng, cfg, plan.wall_thickness_m, plan.wall_height_m)
+            op = make_opening(i, j, e, rooms, rng, cfg, plan.wall_thickness_m, plan.wall_height_m)
             if op is not None:
                 plan.openings.append(op)
     return True

@@ -20,8 +20,11 @@ OPPOSITE = {"S": "N", "N": "S", "W": "E", "E": "W"}
 class RoomPlacer:
     """Placement state of one room; objects go into the house-wide `objects` list."""
 
-    def __init__(self, room_id, rect_m, keepouts, objects: list[SceneObject], rng: np.random.Generator, attempts: int = 30):
+    def __init__(self, room_id, rect_m, keepouts, objects: list[SceneObject], rng: np.random.Generator, attempts: int = 30,
+                 caps: dict[str, int] | None = None):
         self.room_id = room_id
+        # instances of a category still allowed in the house (shared by its rooms); None: no limit
+        self.caps = caps
         self.x0, self.y0, self.x1, self.y1 = rect_m
         self.keepouts = list(keepouts)  # (xmin, ymin, xmax, ymax)
         self.taken: dict[int, tuple[float, float, float, float]] = {}
@@ -57,9 +60,20 @@ class RoomPlacer:
                 return False
         return True
 
+    def allows(self, kind: str) -> bool:
+        """Whether the house may hold one more object of this kind's category."""
+        category = KINDS[kind].category
+        return self.caps is None or category not in self.caps or self.caps[category] > 0
+
     # -- adding objects ---------------------------------------------------------------
     def add(self, kind, pos_xyz, yaw_deg, size_m, support_id=None, occupy=True) -> int:
+        """Records an object (callers check `allows` first when the house has caps)."""
         oid = len(self.objects)
+        category = KINDS[kind].category
+        if self.caps is not None and category in self.caps:
+            if self.caps[category] <= 0:
+                raise RuntimeError(f"room {self.room_id}: no {category!r} left in the house's caps, adding {kind!r}")
+            self.caps[category] -= 1
         lo, hi = world_bbox(pos_xyz, yaw_deg, size_m)
         self.objects.append(
             SceneObject(
@@ -74,6 +88,8 @@ class RoomPlacer:
 
     def against_wall(self, kind, side=None, along_m=None, size_m=None, gap_m=0.0, jitter_m=0.3) -> int | None:
         """An object with its back to a wall; along_m is a preferred position on that wall."""
+        if not self.allows(kind):
+            return None
         size = size_m or sample_size(kind, self.rng)
         for _ in range(self.attempts):
             s = side or str(self.rng.choice(list(WALL_YAW_DEG)))
@@ -92,6 +108,8 @@ class RoomPlacer:
 
     def anywhere(self, kind, size_m=None, center_xy=None, spread_m=0.5, yaw_deg=None, margin_m=0.3, ignore=()) -> int | None:
         """An object free in the room (near center_xy if given), keeping a walkway around it."""
+        if not self.allows(kind):
+            return None
         size = size_m or sample_size(kind, self.rng)
         for _ in range(self.attempts):
             if center_xy is None:
@@ -104,6 +122,8 @@ class RoomPlacer:
         return None
 
     def in_corner(self, kind, size_m=None) -> int | None:
+        if not self.allows(kind):
+            return None
         size = size_m or sample_size(kind, self.rng)
         corners = [(self.x0, self.y0), (self.x1, self.y0), (self.x0, self.y1), (self.x1, self.y1)]
         for k in self.rng.permutation(4):
@@ -116,6 +136,8 @@ class RoomPlacer:
 
     def on_wall(self, kind, z_m, side=None, along_m=None) -> int | None:
         """A wall-mounted object (tv, clock); it takes no floor space."""
+        if not self.allows(kind):
+            return None
         size = sample_size(kind, self.rng)
         for _ in range(self.attempts):
             s = side or str(self.rng.choice(list(WALL_YAW_DEG)))
@@ -134,6 +156,8 @@ class RoomPlacer:
 
     def on_top(self, support_id: int, kind: str, surface: int | None = None) -> int | None:
         """A small object standing on a surface of another object, recorded as its support."""
+        if not self.allows(kind):
+            return None
         sup = self.objects[support_id]
         heights = surface_heights_m(sup)
         if not heights:

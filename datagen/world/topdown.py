@@ -6,6 +6,18 @@ cell (row, col) covers world x in [ox + col*c, ox + (col+1)*c) and y in
 [oy + row*c, oy + (row+1)*c); rows grow with +y. Grid origins are snapped to multiples of
 the cell size, so any two grids of the same cell size differ by a whole number of cells
 and a crop between them never resamples.
+
+Half-open rule: a cell owns the points x0 <= x < x1 (likewise y), as GridSpec.cell_index
+and the mapper bin points (floor((x - ox) / c)), and shapes are half-open the same way: a
+box from x0 to x1 marks cells floor(x0/c) .. ceil(x1/c) - 1, so a side on a lattice line
+marks the cell on the box's side only. A vertical face (a wall's side seen from above) marks
+the solid behind it: on a lattice line the one cell against its outward normal, elsewhere
+the cells its points fall in. cv2 fills with a closed rule (floor(x0) .. floor(x1)), so each
+shape first gives up its +x and +y sides by one quantum of cv2's fixed point (1/65536 cell:
+"on a lattice line" is within 0.4 um at 5 cm). The clearance is then symmetric: with the
+dilation of `TopDownConfig.agent_radius_cells` the nearest traversable cell centre is
+0.225 m from a face on a lattice line, on all four sides (the first centre beyond the
+0.18 m radius), and 0.225 m plus the part of its cell in front of it from any other face.
 """
 
 from __future__ import annotations
@@ -20,8 +32,9 @@ from datagen.spec import SPEC
 from datagen.world.categories import LABEL_CEILING, NUM_SEMANTIC
 from datagen.world.scene import Scene
 
-_SHIFT_BITS = 4  # cv2 sub-pixel precision: coordinates in 1/16 cell
-_SHIFT = float(1 << _SHIFT_BITS)
+_SHIFT_BITS = 16  # cv2's finest sub-pixel precision: coordinates in 1/65536 cell
+_ONE = 1 << _SHIFT_BITS
+_MAX_CELLS = (2**31 - 1) / _ONE - 1.0  # the largest |coordinate| an int32 fixed point holds
 
 
 @dataclass(frozen=True)
@@ -137,97 +150,157 @@ def _clip_polygons(poly: np.ndarray, z_plane: float, keep_above: bool) -> tuple[
     are harmless to the algorithm). Returns (T', N', 3) in the same convention and the
     boolean mask of the input polygons that survive (the others vanish).
     """
-    n = poly.shape[1]
+    t_count, n = poly.shape[:2]
     s = poly[..., 2] - z_plane
     if not keep_above:
         s = -s
     inside = s >= 0
-    p, q = poly, np.roll(poly, -1, axis=1)
-    sp, sq = s, np.roll(s, -1, axis=1)
-    inp, inq = inside, np.roll(inside, -1, axis=1)
+    nxt = (np.arange(n) + 1) % n
+    q, sq, inq = poly[:, nxt], s[:, nxt], inside[:, nxt]
+    crosses = inside != inq
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(inp != inq, sp / (sp - sq), 0.0)
-    crossing = p + t[..., None] * (q - p)
+        t = np.where(crosses, s / (s - sq), 0.0)
+    crossing = poly + t[..., None] * (q - poly)
     # per edge: [crossing point if the edge crosses, q if q is inside]
-    cand = np.stack([crossing, q], axis=2).reshape(len(poly), 2 * n, 3)
-    valid = np.stack([inp != inq, inq], axis=2).reshape(len(poly), 2 * n)
-    count = valid.sum(1)
+    cand = np.stack([crossing, q], axis=2).reshape(t_count, 2 * n, 3)
+    valid = np.stack([crosses, inq], axis=2).reshape(t_count, 2 * n)
+    pos = np.cumsum(valid, axis=1)
+    count = pos[:, -1]
     keep = count > 0
-    cand, valid, count = cand[keep], valid[keep], count[keep]
-    if len(cand) == 0:
+    if not keep.any():
         return np.zeros((0, 3, 3)), keep
-    order = np.argsort(~valid, axis=1, kind="stable")
-    cand = np.take_along_axis(cand, order[..., None], axis=1)
+    cand, valid, pos, count = cand[keep], valid[keep], pos[keep], count[keep]
     m = int(count.max())
-    cand = cand[:, :m]
+    rows, cols = np.nonzero(valid)
+    out = np.empty((len(cand), m, 3))
+    out[rows, pos[rows, cols] - 1] = cand[rows, cols]
     pad = np.arange(m)[None, :] >= count[:, None]
-    last = cand[np.arange(len(cand)), count - 1]
-    cand[pad] = np.broadcast_to(last[:, None, :], cand.shape)[pad]
-    return cand, keep
+    if pad.any():
+        last = out[np.arange(len(out)), count - 1]
+        out[pad] = np.broadcast_to(last[:, None, :], out.shape)[pad]
+    return out, keep
 
 
-def rasterize_triangles(
-    triangles: np.ndarray,
-    grid: GridSpec,
-    z_min_m: float | None = None,
-    z_max_m: float | None = None,
-    outline: bool = True,
-) -> np.ndarray:
-    """Cells touched by the parts of (T, 3, 3) triangles between z_min_m and z_max_m.
+def _horizontal_normals(tri: np.ndarray) -> np.ndarray:
+    """(T, 2) x, y of the unit normals of (T, 3, 3) triangles (0 for a degenerate one)."""
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    norm = np.linalg.norm(n, axis=1)
+    return n[:, :2] / np.where(norm > 0, norm, 1.0)[:, None]
 
-    Each clipped triangle is projected to the floor plane and filled; with `outline` its
-    edges are also drawn, so that vertical faces (walls, whose projection has no area)
-    mark the cells they stand on.
-    """
-    mask = np.zeros(grid.shape, dtype=np.uint8)
-    poly = np.asarray(triangles, dtype=float)
-    if z_min_m is not None and len(poly):
-        z = poly[..., 2]
-        poly = poly[z.max(1) >= z_min_m]
-        poly = _clip_polygons(poly, z_min_m, keep_above=True)[0]
-    if z_max_m is not None and len(poly):
-        z = poly[..., 2]
-        poly = poly[z.min(1) <= z_max_m]
-        poly = _clip_polygons(poly, z_max_m, keep_above=False)[0]
-    if len(poly) == 0:
-        return mask.astype(bool)
-    # cv2 puts integer coordinates at pixel centres, so shift by half a cell.
-    uv = (grid.to_cell(poly[..., :2]) - 0.5) * _SHIFT
-    pts = np.round(uv).astype(np.int32)
-    lo, hi = pts.min(1), pts.max(1)
+
+def _to_fixed(uv: np.ndarray, grid: GridSpec) -> np.ndarray:
+    """cv2 fixed-point coordinates (int32, pixel centres at integers) of points in cells."""
+    if uv.size and max(-uv.min(), uv.max()) > _MAX_CELLS:
+        raise ValueError(
+            f"a polygon lies {max(-uv.min(), uv.max()):.0f} cells from the origin {grid.origin_xy_m} "
+            f"of the {grid.shape} grid; cv2's fixed point holds at most {_MAX_CELLS:.0f}"
+        )
+    return np.round((uv - 0.5) * _ONE).astype(np.int32)
+
+
+def _half_open_convex(uv: np.ndarray, grid: GridSpec, normals_xy: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """Convex polygons (T, N, 2) in cells as half-open cv2 fixed points, and the mask of
+    those that reach the grid (the ones returned). The vertices at a polygon's largest x (y)
+    move in by one quantum, which gives up exactly its +x (+y) side (for a convex polygon,
+    its +x-facing side or +x-most point is those vertices). A vertical face (`normals_xy`,
+    its outward horizontal unit normal, of length 1) stands for the solid behind it: one
+    facing -x (-y) keeps its front, that solid's -x (-y) side."""
     h, w = grid.shape
-    on_grid = (hi[:, 0] >= -_SHIFT) & (hi[:, 1] >= -_SHIFT) & (lo[:, 0] <= w * _SHIFT) & (lo[:, 1] <= h * _SHIFT)
-    pts = pts[on_grid]
+    near = None
+    if uv.size and max(-uv.min(), uv.max()) > _MAX_CELLS:  # drop what lies far off the grid
+        lo, hi = uv.min(1), uv.max(1)
+        near = (hi[:, 0] >= -1) & (hi[:, 1] >= -1) & (lo[:, 0] <= w + 1) & (lo[:, 1] <= h + 1)
+        uv, normals_xy = uv[near], None if normals_xy is None else normals_xy[near]
+    pts = _to_fixed(uv, grid)
+    lo, hi = pts.min(1), pts.max(1)
+    on = (hi[:, 0] >= -_ONE) & (hi[:, 1] >= -_ONE) & (lo[:, 0] <= (w + 1) * _ONE) & (lo[:, 1] <= (h + 1) * _ONE)
+    top = pts == hi[:, None, :]
+    if normals_xy is not None:
+        vertical = np.einsum("ij,ij->i", normals_xy, normals_xy) > 1.0 - 1e-12
+        top &= ~(vertical[:, None] & (normals_xy < -1e-9))[:, None, :]
+    pts = pts - top if on.all() else (pts - top)[on]
+    if near is not None:
+        near[near] = on
+    return pts, (on if near is None else near)
+
+
+def _half_open_polygons(pts: np.ndarray) -> np.ndarray:
+    """Simple (convex or concave) fixed-point polygons (T, N, 2), no vertex repeated, made
+    half-open: a vertex moves in by one quantum along x if it ends a vertical side whose
+    outward normal is +x or is a strict local maximum in x (likewise y). For a convex
+    polygon this is the rule of `_half_open_convex`."""
+    n = pts.shape[1]
+    nxt = pts[:, (np.arange(n) + 1) % n]
+    da = pts - pts[:, np.arange(n) - 1]  # from the previous vertex
+    db = nxt - pts  # to the next
+    p, q = pts.astype(float), nxt.astype(float)
+    orient = np.where(np.sum(p[..., 0] * q[..., 1] - q[..., 0] * p[..., 1], axis=1) >= 0, 1, -1)
+    # an edge e's outward normal is orient * (e_y, -e_x): +x along a vertical edge going
+    # up (for orient 1), +y along a horizontal one going to -x
+    turn = orient[:, None, None] * np.array([1, -1])
+    side = ((da == 0) & (turn * da[..., ::-1] > 0)) | ((db == 0) & (turn * db[..., ::-1] > 0))
+    return pts - (side | ((da > 0) & (db < 0)))
+
+
+def _draw(shape: tuple[int, int], pts: np.ndarray, outline: bool) -> np.ndarray:
+    """Cells of fixed-point polygons (cv2's closed rule): filled, and with `outline` also
+    their edges, so that thin polygons (seen-from-above walls) mark the cells they lie in."""
+    mask = np.zeros(shape, dtype=np.uint8)
     fill = pts
-    if outline:
+    if outline and len(pts):
         cv2.polylines(mask, list(pts), True, 1, 1, cv2.LINE_8, _SHIFT_BITS)
         # polygons thinner than a cell are already covered by their outline
         ext = pts.max(1) - pts.min(1)
-        fill = pts[(ext[:, 0] >= _SHIFT) & (ext[:, 1] >= _SHIFT)]
+        fill = pts[(ext[:, 0] >= _ONE) & (ext[:, 1] >= _ONE)]
     # fillPoly on several contours XORs their overlaps, so fill one polygon at a time
     for p in fill:
         cv2.fillConvexPoly(mask, p, 1, cv2.LINE_8, _SHIFT_BITS)
     return mask.astype(bool)
 
 
+def rasterize_triangles(triangles: np.ndarray, grid: GridSpec, z_min_m: float | None = None,
+                        z_max_m: float | None = None, outline: bool = True) -> np.ndarray:
+    """Cells (half-open rule) of the parts of (T, 3, 3) triangles between z_min_m and z_max_m.
+
+    Each clipped triangle is projected to the floor plane and filled; with `outline` its
+    edges are also drawn, so that vertical faces (walls, whose projection has no area)
+    mark the cells of the solid they bound.
+    """
+    tri = np.asarray(triangles, dtype=float).reshape(-1, 3, 3)
+    return _rasterize(tri, _horizontal_normals(tri), grid, z_min_m, z_max_m, outline)
+
+
+def _rasterize(tri, normals_xy, grid: GridSpec, z_min_m, z_max_m, outline: bool) -> np.ndarray:
+    """rasterize_triangles with the faces' horizontal normals given (the mesh's own)."""
+    poly = tri
+    for z, above in ((z_min_m, True), (z_max_m, False)):
+        if z is not None and len(poly):
+            keep = poly[..., 2].max(1) >= z if above else poly[..., 2].min(1) <= z
+            poly, kept = _clip_polygons(poly[keep], z, keep_above=above)
+            normals_xy = normals_xy[keep][kept]
+    if len(poly) == 0:
+        return np.zeros(grid.shape, dtype=bool)
+    return _draw(grid.shape, _half_open_convex(grid.to_cell(poly[..., :2]), grid, normals_xy)[0], outline)
+
+
 def _fill_add(acc: np.ndarray, pts: np.ndarray, values: np.ndarray) -> None:
     """acc += value inside each polygon (cv2 only sets pixels, so fill a patch and add)."""
     h, w = acc.shape
-    lo = np.floor(pts.min(1) / _SHIFT).astype(int) - 1
-    hi = np.ceil(pts.max(1) / _SHIFT).astype(int) + 2
+    lo = np.floor(pts.min(1) / _ONE).astype(int) - 1
+    hi = np.ceil(pts.max(1) / _ONE).astype(int) + 2
     lo = np.maximum(lo, 0)
     hi = np.minimum(hi, [w, h])
     for p, v, (c0, r0), (c1, r1) in zip(pts, values, lo, hi):
         if c1 <= c0 or r1 <= r0:
             continue
         patch = np.zeros((r1 - r0, c1 - c0), dtype=np.uint8)
-        off = np.array([c0, r0]) * int(_SHIFT)
+        off = np.array([c0, r0]) * _ONE
         cv2.fillConvexPoly(patch, p - off, 1, cv2.LINE_8, _SHIFT_BITS)
         acc[r0:r1, c0:c1] += v * patch
 
 
 def solid_interior(triangles: np.ndarray, normals: np.ndarray, grid: GridSpec, z_m: float) -> np.ndarray:
-    """Cells whose vertical line at height z_m lies inside a closed solid.
+    """Cells (half-open rule) whose vertical line at height z_m lies inside a closed solid.
 
     The winding number below z_m, counted along the vertical: every face below z_m whose
     normal points down is entered (+1) going up, every face whose normal points up is left
@@ -251,17 +324,36 @@ def solid_interior(triangles: np.ndarray, normals: np.ndarray, grid: GridSpec, z
     for poly, sg in parts:
         if len(poly) == 0:
             continue
-        pts = np.round((grid.to_cell(poly[..., :2]) - 0.5) * _SHIFT).astype(np.int32)
-        _fill_add(acc, pts, sg)
+        pts, on = _half_open_convex(grid.to_cell(poly[..., :2]), grid, None)
+        _fill_add(acc, pts, sg[on])
     return acc > 0
 
 
+def polygon_labels(polygons_xy_m, grid: GridSpec) -> np.ndarray:
+    """int16 map: the index of the last (possibly concave) 2D polygon whose cells (half-open
+    rule) hold each cell, -1 where none does."""
+    out = np.full(grid.shape, -1, dtype=np.int16)
+    groups: dict[int, list[int]] = {}
+    for i, poly in enumerate(polygons_xy_m):
+        groups.setdefault(len(poly), []).append(i)
+    fixed: dict[int, np.ndarray] = {}
+    for n, idx in groups.items():  # polygons of the same vertex count in one batch
+        pts = _to_fixed(grid.to_cell(np.stack([np.asarray(polygons_xy_m[i], dtype=float) for i in idx])), grid)
+        repeated = np.all(pts == pts[:, np.arange(n) - 1], axis=2)
+        if not repeated.any() and n >= 3:
+            fixed.update(zip(idx, _half_open_polygons(pts)))
+            continue
+        for p, dup, i in zip(pts, repeated, idx):  # drop repeated vertices, one by one
+            p = p[~dup] if not dup.all() else p[:1]
+            fixed[i] = _half_open_polygons(p[None])[0] if len(p) >= 3 else p
+    for i, p in sorted(fixed.items()):
+        cv2.fillPoly(out, [p], i, cv2.LINE_8, _SHIFT_BITS)
+    return out
+
+
 def rasterize_polygon(polygon_xy_m: np.ndarray, grid: GridSpec) -> np.ndarray:
-    """Cells whose centre lies inside a (possibly concave) 2D polygon."""
-    mask = np.zeros(grid.shape, dtype=np.uint8)
-    pts = np.round((grid.to_cell(polygon_xy_m) - 0.5) * _SHIFT).astype(np.int32)
-    cv2.fillPoly(mask, [pts], 1, cv2.LINE_8, _SHIFT_BITS)
-    return mask.astype(bool)
+    """Cells (half-open rule) of a (possibly concave) 2D polygon."""
+    return polygon_labels([polygon_xy_m], grid) == 0
 
 
 def face_triangles(scene: Scene, faces: np.ndarray | None = None) -> np.ndarray:
@@ -309,21 +401,19 @@ def compute_topdown(scene: Scene, config: TopDownConfig | None = None, grid: Gri
     zmax = tri[..., 2].max(1)
     zmin = tri[..., 2].min(1)
     is_floor = (normals[:, 2] >= cfg.floor_min_normal_z) & (zmax <= cfg.floor_max_height_m) & (zmin >= -cfg.floor_max_height_m)
-    floor = rasterize_triangles(tri[is_floor], grid, outline=False)
+    # every face once, as rasterize_triangles would: the floor and the footprints share it
+    pts, on = _half_open_convex(grid.to_cell(tri[..., :2]), grid, normals[:, :2])
+    floor = _draw(grid.shape, pts[is_floor[on]], outline=False)
     # The ceiling is never an obstacle, even where a scan's ceiling hangs low.
     band = labels != LABEL_CEILING
-    obstacle = rasterize_triangles(tri[band], grid, cfg.obstacle_min_height_m, cfg.obstacle_max_height_m)
+    obstacle = _rasterize(tri[band], normals[band, :2], grid, cfg.obstacle_min_height_m, cfg.obstacle_max_height_m, True)
     obstacle |= solid_interior(tri[band], normals[band], grid, cfg.obstacle_min_height_m)
     traversable, islands = traversable_from(floor, obstacle, cfg.agent_radius_cells)
 
     semantic = np.zeros((NUM_SEMANTIC, *grid.shape), dtype=bool)
     for c in np.unique(labels[labels < NUM_SEMANTIC]):
-        semantic[c] = rasterize_triangles(tri[labels == c], grid)
+        semantic[c] = _draw(grid.shape, pts[(labels == c)[on]], outline=True)
 
-    room_ids = np.full(grid.shape, -1, dtype=np.int16)
-    for i, room in enumerate(scene.rooms):
-        room_ids[rasterize_polygon(room.polygon_xy_m, grid)] = i
-    door_ids = np.full(grid.shape, -1, dtype=np.int16)
-    for i, door in enumerate(scene.doors):
-        door_ids[rasterize_polygon(door.polygon_xy_m, grid)] = i
+    room_ids = polygon_labels([r.polygon_xy_m for r in scene.rooms], grid)
+    door_ids = polygon_labels([d.polygon_xy_m for d in scene.doors], grid)
     return TopDownMaps(grid, floor, obstacle, traversable, islands, semantic, room_ids, door_ids, cfg.agent_radius_cells)

@@ -1,9 +1,10 @@
 """The ObjectNav episode list of an evaluation suite: fixed, seeded, the same for every method.
 
-An episode is a test house (seeds disjoint from training and validation), a goal category
-with a findable instance on its floor, reachable, and a start pose: a random traversable
-cell at least `min_start_margin_m` (geodesic) outside the success region, i.e. at geodesic
-distance >= success_distance_m + min_start_margin_m from the nearest goal object (Habitat's
+An episode is a test house of the suite's world (`world`, a name of datagen/world/worlds.py;
+seeds disjoint from training and validation), a goal category with a findable instance on
+its floor, reachable, and a start pose: a random traversable cell at least
+`min_start_margin_m` (geodesic) outside the success region, i.e. at geodesic distance
+>= success_distance_m + min_start_margin_m from the nearest goal object (Habitat's
 ObjectNav episodes start at least 1 m from the goal's success region too), with a uniform
 random heading.
 
@@ -22,7 +23,10 @@ their union (`distnav merge`).
 
 Episode ids are unique across suites and splits: `episode_id = house_seed * 100 + k`, k the
 episode's index within its house (so episodes_per_house <= 100). The same house, index and
-settings give the same episode, hence the same id, in every suite that holds it.
+settings give the same episode, hence the same id, in every suite that holds it. The ids
+do not name the world: two worlds' houses of one seed share ids, and it is the suite's
+settings (its `world` among them, in every run's identity) that keep their runs from
+resuming or merging into each other.
 
 SPL's shortest path l is the geodesic distance from the start to the success region of the
 findable instances: d(start) - success_distance_m, with d the ground-truth distance
@@ -47,6 +51,7 @@ from datagen.world.geodesic import findable_ids, target_distance_maps
 from datagen.world.houses import SPLIT_SEEDS, generate_house_with_topdown, house_seed
 from datagen.world.scene import Scene
 from datagen.world.topdown import TopDownMaps
+from datagen.world.worlds import DEFAULT_WORLD, WORLDS, world_config
 
 MAX_EPISODES_PER_HOUSE = 100  # episode_id = house_seed * 100 + index in the house
 
@@ -60,6 +65,7 @@ def episode_id(house_seed: int, index: int) -> int:
 
 @dataclass(frozen=True)
 class SuiteConfig:
+    world: str = DEFAULT_WORLD  # the named world (datagen/world/worlds.py) whose houses the suite uses
     split: str = "test"
     first_house: int = 0
     num_houses: int = 20  # x episodes_per_house = 60 episodes, several in every column of table II
@@ -72,6 +78,7 @@ class SuiteConfig:
 
     def __post_init__(self) -> None:
         check_field_types(self)  # FieldError naming the field: a bool is no int, NaN no number
+        require(self.world in WORLDS, "world", self.world, f"unknown world {self.world!r} (--world); expected one of {list(WORLDS)}")
         require(self.split in SPLIT_SEEDS, "split", self.split, f"unknown split {self.split!r}; expected one of {list(SPLIT_SEEDS)}")
         require(self.split != "train", "split", self.split,
                 "episodes on training houses would not measure unseen environments; use 'test' or 'val'")
@@ -104,9 +111,10 @@ class EpisodeSpec:
         return cls(int(d["episode_id"]), int(d["house_seed"]), str(d["goal"]), tuple(float(v) for v in d["start"]), float(d["geodesic_m"]))
 
 
-def load_house(seed: int) -> tuple[Scene, TopDownMaps, np.ndarray]:
-    """Scene, top-down maps and the (6, H, W) ground-truth distance of a procedural house."""
-    scene, td = generate_house_with_topdown(seed)
+def load_house(seed: int, world: str = DEFAULT_WORLD) -> tuple[Scene, TopDownMaps, np.ndarray]:
+    """Scene, top-down maps and the (6, H, W) ground-truth distance of the procedural house
+    `seed` of the named world `world` (datagen/world/worlds.py)."""
+    scene, td = generate_house_with_topdown(seed, world_config(world))
     return scene, td, target_distance_maps(scene, td)
 
 
@@ -161,7 +169,7 @@ def make_episodes(cfg: SuiteConfig) -> list[EpisodeSpec]:
     """The suite's episodes, house by house (a house without a usable goal has none)."""
     episodes: list[EpisodeSpec] = []
     for i in range(cfg.num_houses):
-        scene, td, gt = load_house(house_seed(cfg.split, cfg.first_house + i))
+        scene, td, gt = load_house(house_seed(cfg.split, cfg.first_house + i), cfg.world)
         episodes += house_episodes(cfg, i, scene, td, gt)
     return episodes
 

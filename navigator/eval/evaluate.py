@@ -2,7 +2,7 @@
 
     distnav eval --config navigator/configs/default.yaml       # = python -m navigator.eval.evaluate ...
     distnav eval --export data/exports/shipped --out data/eval/default
-        [--houses 12] [--episodes-per-house 3] [--workers 2] [--methods Ours-CF FrontierExp]
+        [--world small] [--houses 12] [--episodes-per-house 3] [--workers 2] [--methods Ours-CF FrontierExp]
         [--semantics detector gt] [--ablation data/ablate/*/export] [--figures 2]
         [--figure-episodes 110000101 --figure-methods Ours-CF Oracle]   # figures of chosen episodes
         [--backend ray --address auto]                      # one task per house on a Ray cluster
@@ -45,6 +45,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from datagen.stage_cli import invocation, save_config, stage_parser
+from datagen.world.worlds import WORLDS
 from navigator.agent.config import NavigatorConfig
 from navigator.eval.backends import BACKENDS, HouseTask, run_houses
 from navigator.eval.episodes import MAX_EPISODES_PER_HOUSE, EpisodeSpec, SuiteConfig, load_episodes, make_episodes, save_episodes
@@ -258,6 +259,8 @@ def parser(prog: str | None = None):
     ap.add_argument("--out", default=EvalConfig.out,
                     help="folder of episodes.json, records.jsonl, results.json, report.md, figures/, config.yaml; a run there "
                          "of the same settings is resumed, one of others refused (see --overwrite)")
+    ap.add_argument("--world", default=SuiteConfig.world,
+                    help=f"the named world of the houses (datagen/world/worlds.py), one of {list(WORLDS)}")
     ap.add_argument("--split", default=SuiteConfig.split, choices=["test", "val"], help="held-out house split")
     ap.add_argument("--first-house", type=int, default=SuiteConfig.first_house, help="first house index of the split")
     ap.add_argument("--houses", type=int, default=SuiteConfig.num_houses, help="houses, from --first-house on")
@@ -297,7 +300,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     ap = parser(prog)
     a = ap.parse_args(argv)
     try:
-        suite = SuiteConfig(split=a.split, first_house=a.first_house, num_houses=a.houses, episodes_per_house=a.episodes_per_house,
+        suite = SuiteConfig(world=a.world, split=a.split, first_house=a.first_house, num_houses=a.houses, episodes_per_house=a.episodes_per_house,
                             max_steps=a.max_steps, seed=a.seed)
         nav = NavigatorConfig()
         nav = replace(nav, bin_value=a.bin_value, predict_every_steps=a.predict_every, value_smoothing_m=a.value_smoothing_m,

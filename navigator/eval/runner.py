@@ -229,7 +229,7 @@ def iter_house(cfg: EvalConfig, house_seed: int, episodes: list[EpisodeSpec], fi
     todo = [(job, spec) for job in jobs(cfg) for spec in episodes if (job[0], spec.episode_id) not in skip]
     if not todo:
         return
-    scene, td, gt = load_house(house_seed)
+    scene, td, gt = load_house(house_seed, cfg.suite.world)  # the suite's world, as its episodes
     # the Oracle and table I use the distance to the findable instances, as the training data do
     target_gt = findable_distance_maps(cfg.suite, scene, td, gt)
     doors = OracleDoorClassifier(td)

@@ -1,0 +1,63 @@
+"""The named worlds: one HouseConfig per preset of the procedural generator.
+
+    generate_house_with_topdown(seed, world_config("mp3d"))
+
+`small` is the world of 4-10 rooms (about 12 x 8 m) that the project started with; it
+stays for tests and the demo, and is the default until a model is trained on `mp3d`.
+`mp3d` is the Matterport3D-scale world of DESIGN.md section 4: one floor of 8-25 rooms
+(corridors included) of the kinds Matterport3D labels, laid out by zone inside a
+rectangular, L-, U- or T-shaped outline of at most 23 m a side (datagen/world/zoning.py),
+furnished with densities per room type and at most a few instances of each target per
+house (datagen/world/furnish_mp3d.py). A world's name is recorded wherever houses are made
+from it (stores, evaluation runs, and the meta of every house but the small world's), so
+that two runs on different worlds never mix.
+"""
+
+from __future__ import annotations
+
+from datagen.world.furnish import FurnishConfig
+from datagen.world.houses import HouseConfig
+from datagen.world.layout import PlanConfig
+from datagen.world.outline import OutlineConfig
+
+MP3D = HouseConfig(
+    name="mp3d",
+    plan=PlanConfig(
+        min_rooms=8,
+        max_rooms=25,
+        max_extent_m=23.0,
+        corridor_width_m=(1.3, 1.7),
+        extra_opening_probability=0.5,  # between public rooms and corridors only: loops
+    ),
+    outline=OutlineConfig(),
+    furnish=FurnishConfig(
+        recipes="mp3d",
+        door_clearance_m=0.6,  # rooms with three or four openings still take a dining table
+        clutter_probability=0.15,
+        clutter_by_room=(
+            ("living_room", 0.3), ("family_room", 0.3), ("kitchen", 0.25), ("dining_room", 0.2), ("office", 0.3),
+            ("bedroom", 0.2), ("bathroom", 0.1), ("toilet", 0.05), ("closet", 0.1), ("corridor", 0.05),
+            ("laundry", 0.15), ("entryway", 0.1), ("utility_room", 0.2),
+        ),
+        max_per_house=(("tv", 3), ("couch", 3), ("potted plant", 4), ("bed", 4), ("toilet", 3)),
+    ),
+    plan_tries=10,
+)
+
+WORLDS: dict[str, HouseConfig] = {
+    "small": HouseConfig(),
+    "mp3d": MP3D,
+}
+DEFAULT_WORLD = "small"
+
+
+def world_config(name: str) -> HouseConfig:
+    """The HouseConfig of a named world; a clear error naming the known ones."""
+    if name not in WORLDS:
+        raise ValueError(f"unknown world {name!r}; expected one of {list(WORLDS)}")
+    return WORLDS[name]
+
+
+for _name, _cfg in WORLDS.items():  # a world's config carries its own name
+    if _cfg.name != _name:
+        raise RuntimeError(f"WORLDS[{_name!r}] is a HouseConfig named {_cfg.name!r}")
