@@ -13,7 +13,7 @@ import pytest
 
 from datagen.world.categories import TARGET_CATEGORIES
 from datagen.world.furnish import FurnishConfig
-from datagen.world.furnish_mp3d import RECIPES
+from datagen.world.furnish_mp3d import RECIPES, furnish_rooms
 from datagen.world.guillotine import split_rooms
 from datagen.world.houses import (
     HouseConfig,
@@ -222,16 +222,34 @@ def test_instance_counts_follow_real_homes(houses):
         assert max(counts[t]) <= most, t
     assert 1 <= min(counts["toilet"]) and max(counts["toilet"]) <= 3 and np.mean(counts["toilet"]) <= 2.6
     assert 1 <= min(counts["bed"]) and max(counts["bed"]) <= 4
-    assert max(counts["tv"]) <= 3 and max(counts["couch"]) <= 3 and np.mean(counts["couch"]) >= 1.0
-    # chairs mostly at dining tables and desks
+    # one living area: one tv, one couch, one plant cluster (at most), in most houses a couch
+    assert max(counts["tv"]) <= 1 and max(counts["couch"]) <= 1 and max(counts["potted plant"]) <= 1
+    assert np.mean(counts["couch"]) >= 0.6 and np.mean(counts["tv"]) >= 0.5
+    # chairs at dining tables and desks, in the dining room, the office or an eat-in kitchen
+    chairs = [(s, c) for s, _ in houses for c in s.objects_of("chair")]
     near = sum(any(o.kind in ("dining_table", "desk") and o.room_id == c.room_id for o in s.objects)
-               for s, _ in houses for c in s.objects_of("chair") if c.kind == "chair")
-    chairs = sum(c.kind == "chair" for s, _ in houses for c in s.objects_of("chair"))
-    assert near >= 0.75 * chairs
+               for s, c in chairs if c.kind == "chair")
+    assert near >= 0.9 * sum(c.kind == "chair" for _, c in chairs)
+    rooms = Counter(s.rooms[c.room_id].room_type for s, c in chairs)
+    assert rooms["dining_room"] + rooms["office"] + rooms["kitchen"] + rooms["living_room"] >= 0.9 * len(chairs), rooms
+    for s, _ in houses:  # the kitchen and living room seat the house only without a dining room
+        if "dining_room" in s.meta["room_types"]:
+            assert not any(s.rooms[c.room_id].room_type in ("kitchen", "living_room")
+                           for c in s.objects_of("chair") if c.kind == "chair")
     for seed in range(50):  # a larger house brings closets and service rooms, not bedrooms and bathrooms
         c = room_counts(25, np.random.default_rng(seed))
         assert c["bedroom"] <= MAX_BEDROOMS and c["bathroom"] + c.get("toilet", 0) <= MAX_TOILETS
         assert c["kitchen"] == c["living_room"] == 1 and sum(c.values()) == 25
+
+
+def test_a_house_without_a_dining_room_eats_in_the_kitchen():
+    rect, keep = [(0.0, 0.0, 4.5, 4.0)], []
+    alone = [furnish_rooms(["kitchen"], rect, keep, np.random.default_rng(seed), MP3D.furnish) for seed in range(12)]
+    assert sum(o.kind == "dining_table" for objs in alone for o in objs) >= 3  # eat-in: table and chairs
+    assert sum(o.kind == "chair" for objs in alone for o in objs) >= 6
+    with_dining = sum(o.kind == "dining_table" and o.room_id == 0 for seed in range(12) for o in furnish_rooms(
+        ["kitchen", "dining_room"], [rect[0], (5.0, 0.0, 9.0, 4.0)], keep, np.random.default_rng(seed), MP3D.furnish))
+    assert with_dining == 0  # the dining room has the table
 
 
 def test_caps_are_shared_by_the_rooms_of_a_house():
@@ -269,6 +287,8 @@ def test_configs_reject_contradictions():
         OutlineConfig(wing_depth_m=(8.0, 5.0))
     with pytest.raises(ValueError, match="stack_probability"):
         OutlineConfig(stack_probability=1.5)
+    with pytest.raises(ValueError, match="room_count_draws"):
+        OutlineConfig(room_count_draws=0)
     with pytest.raises(ValueError, match="recipes"):
         FurnishConfig(recipes="castle")
     with pytest.raises(ValueError, match="'sofa'"):

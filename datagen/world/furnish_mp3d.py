@@ -9,11 +9,16 @@ and bedrooms and corridors with fewer plants and screens, since a large house ha
 Instance counts follow real homes, not the room count: rooms are furnished main rooms
 first (living room, kitchen, dining room, family room, the bedrooms from the largest),
 and a house holds at most `FurnishConfig.max_per_house` instances of a category, so that
-the tenth room does not bring a third television. Clutter (an object where it does not
-belong) has a probability per room type.
+the tenth room does not bring a second television. The targets stay in their rooms, so that
+a house holds few, clustered instances: chairs at the dining table and the office desk (the
+kitchen or living room seats the house only without a dining room), one couch, tv and plant
+cluster in the living area, hardly a plant or a screen in bedrooms and none in corridors.
+Clutter (a small object where it does not belong) has a probability per room type.
 """
 
 from __future__ import annotations
+
+from functools import partial
 
 import numpy as np
 
@@ -22,12 +27,8 @@ from datagen.world.furnish import (
     along_wall,
     bathroom,
     chance,
-    clutter,
     desk_set,
     dining_set,
-    kitchen,
-    living_room,
-    office,
     run_along_walls,
     shelf,
     side_of,
@@ -39,11 +40,18 @@ from datagen.world.scene import SceneObject
 # Furnishing order: the rooms that define a home first, so that caps bind in the others.
 PRIORITY = ("living_room", "kitchen", "dining_room", "family_room", "bedroom", "bathroom", "office", "toilet",
             "entryway", "laundry", "utility_room", "closet", "corridor")
+# Clutter here is small things only: a chair or a plant dropped anywhere would scatter the
+# targets that the recipes keep in their rooms (chairs at tables and desks, plants in the
+# public rooms).
+CLUTTER_MP3D = ("cup", "bottle", "book", "vase")
+CLUTTER_HOSTS = ("counter", "cabinet", "nightstand", "dresser", "desk", "coffee_table", "side_table", "tv_stand", "shelf",
+                 "dining_table", "vanity")
 SMALL_IN_STORAGE = {"book": 0.4, "bottle": 0.3, "vase": 0.15, "cup": 0.1}
 
 
 def _couch_facing_tv(pl: RoomPlacer, couch_p: float, tv_p: float, stand_p: float) -> int | None:
-    """A couch against a wall and, with tv_p, a tv facing it (on a stand or the wall)."""
+    """A couch against a wall and, with tv_p, a tv facing it (on a stand or the wall; on a
+    stand elsewhere when the opposite wall has no room)."""
     couch = pl.against_wall("couch") if chance(pl, couch_p) else None
     if couch is None:
         return None
@@ -53,9 +61,83 @@ def _couch_facing_tv(pl: RoomPlacer, couch_p: float, tv_p: float, stand_p: float
         stand = pl.against_wall("tv_stand", opp, along) if chance(pl, stand_p) else None
         if stand is not None:
             pl.on_top(stand, "tv")
-        else:
-            pl.on_wall("tv", float(pl.rng.uniform(0.8, 1.2)), opp, along)
+        elif pl.on_wall("tv", float(pl.rng.uniform(0.8, 1.2)), opp, along) is None:
+            stand = pl.against_wall("tv_stand")  # no room opposite: a stand where it fits
+            if stand is not None:
+                pl.on_top(stand, "tv")
     return couch
+
+
+def living_room(pl: RoomPlacer, eat_in: bool = False) -> None:
+    """The couch facing the tv, a coffee table, an armchair now and then, the house's
+    plants; a dining table only in a house without a dining room (`eat_in`)."""
+    couch = _couch_facing_tv(pl, 0.92, 0.9, 0.6)
+    if couch is not None and chance(pl, 0.6):  # coffee table in front of the couch
+        c = pl.objects[couch]
+        rot = np.deg2rad(c.yaw_deg)
+        off = c.size_m[1] / 2 + 0.45
+        center = (c.position_m[0] - np.sin(rot) * off, c.position_m[1] + np.cos(rot) * off)
+        ct = pl.anywhere("coffee_table", None, center, 0.1, c.yaw_deg, margin_m=0.3)
+        if ct is not None:
+            pl.maybe_on_top(ct, {"vase": 0.3, "cup": 0.3, "book": 0.3, "bottle": 0.1}, 2)
+    if chance(pl, 0.1):
+        pl.against_wall("armchair")
+    if chance(pl, 0.6):
+        pl.in_corner("potted_plant")
+    if chance(pl, 0.4):
+        shelf(pl)
+    if chance(pl, 0.3):
+        st = pl.against_wall("side_table")
+        if st is not None:
+            pl.maybe_on_top(st, {"vase": 0.4, "small_plant": 0.3, "clock": 0.2, "book": 0.2}, 1)
+    if chance(pl, 0.2):
+        pl.on_wall("wall_clock", float(pl.rng.uniform(1.7, 2.0)))
+    if eat_in and (pl.x1 - pl.x0) * (pl.y1 - pl.y0) > 20 and chance(pl, 0.3):
+        dining_set(pl, ((pl.x0 + pl.x1) / 2, (pl.y0 + pl.y1) / 2), 1.4)
+
+
+def kitchen(pl: RoomPlacer, eat_in: bool = False) -> None:
+    """The small world's kitchen run (counters, oven, refrigerator, sink); its table and
+    chairs only in a house without a dining room (`eat_in`)."""
+    modules = ["counter"]
+    if chance(pl, 0.9):
+        modules.insert(int(pl.rng.integers(0, 2)), "oven")
+        modules.append("counter")
+    if chance(pl, 0.9):
+        modules.insert(0 if chance(pl, 0.5) else len(modules), "refrigerator")
+    placed = run_along_walls(pl, modules)
+    counters = [o.object_id for o in pl.objects if o.kind == "counter" and o.room_id == pl.room_id]
+    if counters and chance(pl, 0.92):
+        pl.on_top(counters[0], "kitchen_sink")
+    for c in counters:
+        pl.maybe_on_top(c, {"cup": 0.5, "bottle": 0.5, "small_plant": 0.1, "vase": 0.05}, 3)
+    if "refrigerator" not in placed and chance(pl, 0.5):
+        pl.against_wall("refrigerator")
+    if eat_in and (pl.x1 - pl.x0) * (pl.y1 - pl.y0) > 10 and chance(pl, 0.6):
+        dining_set(pl, ((pl.x0 + pl.x1) / 2, (pl.y0 + pl.y1) / 2), 1.3, 0.7)
+
+
+def office(pl: RoomPlacer) -> None:
+    """A desk with its chair, shelves, a cabinet; rarely a plant, no couch."""
+    if chance(pl, 0.95):
+        desk_set(pl)
+    if chance(pl, 0.7):
+        shelf(pl)
+    if chance(pl, 0.12):
+        pl.in_corner("potted_plant")
+    if chance(pl, 0.3):
+        pl.against_wall("cabinet")
+    if chance(pl, 0.2):
+        pl.on_wall("wall_clock", float(pl.rng.uniform(1.7, 2.0)))
+
+
+def clutter(pl: RoomPlacer) -> None:
+    """One small object on a free surface of the room (none without one)."""
+    kind = str(pl.rng.choice(CLUTTER_MP3D))
+    hosts = [o.object_id for o in pl.objects
+             if o.room_id == pl.room_id and o.support_id is None and o.kind in CLUTTER_HOSTS]
+    if hosts:
+        pl.on_top(int(pl.rng.choice(hosts)), kind)
 
 
 def dining_room_fitted(pl: RoomPlacer) -> None:
@@ -77,7 +159,7 @@ def dining_room_fitted(pl: RoomPlacer) -> None:
 
 
 def family_room(pl: RoomPlacer) -> None:
-    couch = _couch_facing_tv(pl, 0.7, 0.6, 0.5)
+    couch = _couch_facing_tv(pl, 0.35, 0.35, 0.5)
     if couch is not None and chance(pl, 0.5):
         c = pl.objects[couch]
         rot = np.deg2rad(c.yaw_deg)
@@ -86,11 +168,11 @@ def family_room(pl: RoomPlacer) -> None:
         ct = pl.anywhere("coffee_table", None, center, 0.1, c.yaw_deg, margin_m=0.3)
         if ct is not None:
             pl.maybe_on_top(ct, {"book": 0.3, "cup": 0.3, "vase": 0.2}, 2)
-    if chance(pl, 0.4):
+    if chance(pl, 0.1):
         pl.against_wall("armchair")
     if chance(pl, 0.5):
         shelf(pl)
-    if chance(pl, 0.25):
+    if chance(pl, 0.12):
         pl.in_corner("potted_plant")
     if chance(pl, 0.25):
         st = pl.against_wall("side_table")
@@ -117,14 +199,14 @@ def bedroom(pl: RoomPlacer) -> None:
     if chance(pl, 0.35):
         dr = pl.against_wall("dresser")
         if dr is not None:
-            if chance(pl, 0.12):
+            if chance(pl, 0.05):
                 pl.on_top(dr, "tv")
             pl.maybe_on_top(dr, {"vase": 0.2, "book": 0.2, "clock": 0.15}, 1)
-    if chance(pl, 0.15):
+    if chance(pl, 0.06):
         desk_set(pl, 0.85, 0.1)
-    if chance(pl, 0.1):
+    if chance(pl, 0.04):
         pl.against_wall("armchair")
-    if chance(pl, 0.08):
+    if chance(pl, 0.03):
         pl.in_corner("potted_plant")
 
 
@@ -154,8 +236,6 @@ def closet(pl: RoomPlacer) -> None:
 
 
 def corridor(pl: RoomPlacer) -> None:
-    if chance(pl, 0.08):
-        pl.in_corner("potted_plant")
     if chance(pl, 0.15):
         cab = pl.against_wall("cabinet", size_m=(1.0, 0.35, 0.85))
         if cab is not None:
@@ -233,6 +313,8 @@ def furnish_rooms(
     unknown = sorted(set(room_types) - set(RECIPES))
     if unknown:
         raise ValueError(f"no Matterport3D-scale recipe for room types {unknown}; expected some of {sorted(RECIPES)}")
+    eat_in = "dining_room" not in room_types  # the kitchen or living room then has the table
+    recipes = {**RECIPES, "kitchen": partial(kitchen, eat_in=eat_in), "living_room": partial(living_room, eat_in=eat_in)}
     caps = dict(cfg.max_per_house)
     clutter_p = dict(cfg.clutter_by_room)
     area = [(x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in rects_m]
@@ -240,7 +322,7 @@ def furnish_rooms(
     objects: list[SceneObject] = []
     for i in order:
         pl = RoomPlacer(i, rects_m[i], keepouts, objects, rng, cfg.attempts, caps)
-        RECIPES[room_types[i]](pl)
+        recipes[room_types[i]](pl)
         if rng.random() < clutter_p.get(room_types[i], cfg.clutter_probability):
             clutter(pl)
     return objects

@@ -5,6 +5,7 @@ private blocks) and zero to two wings along y standing on the bar's top edge:
 
     rect: the bar alone         L: one wing at the bar's left end
     U:    wings at both ends    T: one wing over the bar's middle
+          (equally long)
 
 Every block has a role: "pub" (living, dining, kitchen, entry), "svc" (family room,
 office, laundry, ...) or "priv" (bedroom suites along a corridor). A wing stands only on
@@ -51,6 +52,7 @@ class OutlineConfig:
     geometry_tries: int = 40  # depth / position samples per room assignment
     plan_tries: int = 300  # programmes tried before giving up
     kind_tries: int = 25  # programmes tried with one outline kind before another is drawn
+    room_count_draws: int = 1  # the room count is the largest of this many uniform draws (2: larger houses likelier)
 
     def __post_init__(self) -> None:
         names = [k for k, _ in self.shape_weights]
@@ -68,7 +70,7 @@ class OutlineConfig:
         for name in ("end_room_probability", "single_row_probability", "stack_probability"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ValueError(f"{name} must be a probability, got {getattr(self, name)}")
-        for name in ("geometry_tries", "plan_tries", "kind_tries"):
+        for name in ("geometry_tries", "plan_tries", "kind_tries", "room_count_draws"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
 
@@ -183,6 +185,10 @@ def place_blocks(
         lengths = [[_length(s, d, cw) for s in b] for b, d in zip(bars, depths)]
         d0, l0 = depths[0], float(sum(lengths[0]))
         wing_l = [sum(w) for w in lengths[1:]]
+        if kind == "U":  # both arms of a U equally long: the shorter wing's last block stretched
+            for k, w in enumerate(wing_l):
+                lengths[1 + k][-1] += max(wing_l) - w
+            wing_l = [max(wing_l)] * len(wing_l)
         if l0 > max_extent_m + 1e-9 or d0 > max_extent_m or any(w < arm for w in wing_l):
             continue
         if d0 + max(wing_l, default=0.0) > max_extent_m + 1e-9:

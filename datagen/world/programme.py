@@ -24,7 +24,7 @@ import numpy as np
 
 # Floor area (m^2) per room type in Matterport3D-scale houses: (low, high).
 MP3D_AREA_M2: dict[str, tuple[float, float]] = {
-    "living_room": (18.0, 30.0),
+    "living_room": (16.0, 26.0),
     "family_room": (14.0, 22.0),
     "kitchen": (10.0, 17.0),
     "dining_room": (12.0, 18.0),
@@ -41,6 +41,7 @@ MP3D_AREA_M2: dict[str, tuple[float, float]] = {
 MASTER_BEDROOM_M2 = (14.0, 20.0)
 MASTER_BATHROOM_M2 = (6.0, 9.5)
 MAX_BEDROOMS = 4
+BEDROOM_SHARE = (0.1, 0.17)  # bedrooms per room of the house: three in a house of 20 rooms, mostly
 MAX_TOILETS = 3  # bathrooms and half baths together
 PUBLIC_CORE = ("living_room", "dining_room", "kitchen")
 HALL_PROBABILITY = 0.5  # houses of 13 rooms or more: a hall in the public zone
@@ -81,7 +82,7 @@ def room_counts(n_rooms: int, rng: np.random.Generator) -> dict[str, int]:
     and bathrooms grow slowly with the house and closets and service rooms fill it."""
     if n_rooms < 4:
         raise ValueError(f"a Matterport3D-scale programme needs at least 4 rooms, got {n_rooms}")
-    beds = int(np.clip(round(n_rooms * rng.uniform(0.14, 0.22)), 2, MAX_BEDROOMS))
+    beds = int(np.clip(round(n_rooms * rng.uniform(*BEDROOM_SHARE)), 2, MAX_BEDROOMS))
     baths = int(np.clip(round(beds * rng.uniform(0.25, 0.55)), 1, MAX_TOILETS - 1))
     counts = {"living_room": 1, "kitchen": 1, "dining_room": int(n_rooms >= 9 or rng.random() < 0.8),
               "bedroom": beds, "bathroom": baths}
@@ -102,7 +103,7 @@ def room_counts(n_rooms: int, rng: np.random.Generator) -> dict[str, int]:
         "closet": (3.0, counts["bedroom"] + 2, 0),
         "laundry": (2.5, 1, 9),
         "toilet": (1.0, min(1, MAX_TOILETS - counts["bathroom"]), 12),
-        "office": (2.0, 1 + int(n_rooms >= 17), 10),
+        "office": (2.0, 1, 10),  # one: its desk chair and the dining chairs are the house's chairs
         "family_room": (2.0, 1, 12),
         "utility_room": (1.0, 1 + int(n_rooms >= 20), 13),
     }
@@ -167,7 +168,7 @@ def make_programme(n_rooms: int, rng: np.random.Generator) -> Programme:
     for t in ("family_room", "office", "laundry", "utility_room"):
         for _ in range(counts.get(t, 0)):
             room = ProgRoom(t, _area(t, rng))
-            if t in ("office", "laundry") and rng.random() < (0.4 if t == "office" else 0.35):
+            if t == "laundry" and rng.random() < 0.35:
                 prog.private.insert(int(rng.integers(1, len(prog.private) + 1)), [room])
             else:
                 service.append(room)

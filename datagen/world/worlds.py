@@ -27,9 +27,11 @@ MP3D = HouseConfig(
         max_rooms=25,
         max_extent_m=23.0,
         corridor_width_m=(1.3, 1.7),
-        extra_opening_probability=0.5,  # between public rooms and corridors only: loops
+        extra_opening_probability=0.35,  # between public rooms and corridors only: loops
+        door_width_m=(0.8, 1.0),  # interior doors: a narrow view into the next room
+        passage_probability=0.1,  # open-plan neighbours: mostly doors, so that a room hides the next
     ),
-    outline=OutlineConfig(),
+    outline=OutlineConfig(room_count_draws=3),  # room counts lean to the large end of 8-25
     furnish=FurnishConfig(
         recipes="mp3d",
         door_clearance_m=0.6,  # rooms with three or four openings still take a dining table
@@ -39,7 +41,7 @@ MP3D = HouseConfig(
             ("bedroom", 0.2), ("bathroom", 0.1), ("toilet", 0.05), ("closet", 0.1), ("corridor", 0.05),
             ("laundry", 0.15), ("entryway", 0.1), ("utility_room", 0.2),
         ),
-        max_per_house=(("tv", 3), ("couch", 3), ("potted plant", 4), ("bed", 4), ("toilet", 3)),
+        max_per_house=(("tv", 1), ("couch", 1), ("potted plant", 1), ("bed", 4), ("toilet", 3)),
     ),
     plan_tries=10,
 )

@@ -261,12 +261,12 @@ def _try_plan(kind: str, n_rooms: int, rng: np.random.Generator, cfg: PlanConfig
 
 def make_zoned_plan(rng: np.random.Generator, cfg: PlanConfig, ocfg: OutlineConfig) -> Plan:
     """A connected zoned plan of min_rooms..max_rooms rooms (corridors included). The room
-    count is drawn once and the outline's kind by `shape_weights`; a kind that fails
+    count is drawn once (the largest of `room_count_draws` uniform draws) and the outline's kind by `shape_weights`; a kind that fails
     `kind_tries` times in a row is drawn anew, and a room count that keeps failing is
     lowered by one (never below min_rooms)."""
     kinds = [k for k, _ in ocfg.shape_weights]
     w = np.array([w for _, w in ocfg.shape_weights])
-    n_rooms = int(rng.integers(cfg.min_rooms, cfg.max_rooms + 1))
+    n_rooms = int(rng.integers(cfg.min_rooms, cfg.max_rooms + 1, size=ocfg.room_count_draws).max())
     per_count = max(1, ocfg.plan_tries // 4)
     tried = []
     kind = ""

@@ -2,7 +2,11 @@
 data pipeline alone, inference latency and peak memory, on this machine's CPU (and GPU
 when there is one); the plain UNet and, for width 16, the one with context blocks.
 
-    distnav bench train [--store data/datasets/default] [--steps 6] [--batch 8]    # = python -m model.train.bench_train
+    distnav bench train [--store data/datasets/default] [--steps 6] [--batch 8] [--compile]    # = python -m model.train.bench_train
+
+`--compile` adds width 16, bf16, channels_last with torch.compile (the training module's
+`compile` option) and its compile seconds; width 16's bf16 channels_last (and compiled)
+figures are also given as ratios to the naive fp32 NCHW loop of the same width.
 
 The data-pipeline figure is measured with and without the store's integrity checks of each
 shard read (presence and size of its objects against its manifest, its house checked
@@ -31,11 +35,17 @@ CONTEXT = (2, 4, 8)  # model/configs/context.yaml
 
 
 def train_speed(device: str, precision: str, channels_last: bool, width: int, batch: int, steps: int,
-                context: tuple[int, ...] = ()) -> float:
+                context: tuple[int, ...] = (), compiled: bool = False, timings: dict | None = None) -> float:
+    """Samples/s of `steps` Adam steps after a first one (the warm-up; with `compiled`, the
+    network's forward and backward compiled by torch.compile's inductor, as the training
+    module's `compile` option does: the first step's seconds, the compilation, go to
+    timings["first_step_s"])."""
     torch.manual_seed(0)
     net = DistanceUNet(UNetConfig(width=width, context_dilations=context)).to(device)
     fmt = torch.channels_last if channels_last else torch.contiguous_format
     net = net.to(memory_format=fmt)
+    if compiled:
+        net.compile()
     opt = torch.optim.Adam(net.parameters(), lr=1e-3)
     g = torch.Generator().manual_seed(0)
     x = (torch.rand(batch, 17, 240, 240, generator=g) < 0.1).float().to(device).contiguous(memory_format=fmt)
@@ -59,6 +69,8 @@ def train_speed(device: str, precision: str, channels_last: bool, width: int, ba
             torch.cuda.synchronize()
         if i:  # the first step warms up
             times.append(time.perf_counter() - t0)
+        elif timings is not None:
+            timings["first_step_s"] = time.perf_counter() - t0
     return batch / (sum(times) / len(times))
 
 
@@ -136,6 +148,8 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     ap.add_argument("--steps", type=int, default=6, help="timed optimizer steps per setting (after one warm-up step)")
     ap.add_argument("--batch", type=int, default=8, help="samples per step")
     ap.add_argument("--repeats", type=int, default=3, help="alternating data-pipeline runs with and without the integrity checks")
+    ap.add_argument("--compile", action="store_true",
+                    help="also width 16, bf16, channels_last with torch.compile (inductor; 45-70 s to compile on 2 cores, cold)")
     ap.add_argument("--out", type=str, default="data/bench/train", help="folder of results.json and config.yaml")
     args = ap.parse_args(argv)
     devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
@@ -146,6 +160,14 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
                 for cl in (False, True):
                     key = f"{dev}_w{width}_{prec}_{'channels_last' if cl else 'nchw'}_samples_per_s"
                     res[key] = round(train_speed(dev, prec, cl, width, args.batch, args.steps), 2)
+        naive = res[f"{dev}_w16_fp32_nchw_samples_per_s"]
+        res[f"{dev}_w16_bf16_channels_last_over_fp32_nchw"] = round(res[f"{dev}_w16_bf16_channels_last_samples_per_s"] / naive, 2)
+        if args.compile:
+            first: dict = {}
+            res[f"{dev}_w16_bf16_channels_last_compiled_samples_per_s"] = rate = round(
+                train_speed(dev, "bf16", True, 16, args.batch, args.steps, compiled=True, timings=first), 2)
+            res[f"{dev}_w16_bf16_channels_last_compiled_over_fp32_nchw"] = round(rate / naive, 2)
+            res[f"{dev}_w16_bf16_channels_last_compile_s"] = round(first["first_step_s"], 1)
         res[f"{dev}_w16_context_bf16_channels_last_samples_per_s"] = round(
             train_speed(dev, "bf16", True, 16, args.batch, args.steps, CONTEXT), 2)
         for ctx in ((), CONTEXT):

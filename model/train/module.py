@@ -33,6 +33,13 @@ from model.losses import (
 from model.network import DistanceUNet, UNetConfig
 
 LR_SCHEDULES = ("constant", "cosine")
+# `compile`: torch.compile of the network's forward (and, through AOT autograd, its
+# backward). On this 2-core CPU (torch 2.13, bf16 + channels_last, width 16, batch 8)
+# inductor compiles for 45-70 s (a few seconds once its on-disk cache holds the graphs) and
+# then trains slower, 9.0 against 11.7 samples/s (alternating steps in one process), so it
+# is off by default: an option for a GPU. "aot_eager" / "eager" trace without generating code
+# (a check of the capture, for tests).
+COMPILE_BACKENDS = ("inductor", "aot_eager", "eager")
 
 
 def lr_factor(step: int, schedule: str, warmup_steps: int, total_steps: int, min_fraction: float) -> float:
@@ -152,6 +159,8 @@ class DistanceModel(L.LightningModule):
         context_dilations: list[int] = [],  # noqa: B006 (CLI literal); see model/network.py
         init_from: str | None = None,
         seen_target_weight: float = 1.0,
+        compile: bool = False,  # noqa: A002 (the CLI's name); see compile_backend
+        compile_backend: str = "inductor",
     ):
         super().__init__()
         self.save_hyperparameters()
@@ -166,6 +175,8 @@ class DistanceModel(L.LightningModule):
             raise ValueError(f"lr_schedule must be one of {LR_SCHEDULES}, got {lr_schedule!r}")
         if warmup_steps < 0 or not 0 <= min_lr_fraction <= 1:
             raise ValueError(f"need warmup_steps >= 0 and 0 <= min_lr_fraction <= 1, got {warmup_steps}, {min_lr_fraction}")
+        if not isinstance(compile, bool) or not isinstance(compile_backend, str) or compile_backend not in COMPILE_BACKENDS:
+            raise ValueError(f"compile must be a bool and compile_backend one of {COMPILE_BACKENDS}, got {compile!r}, {compile_backend!r}")
         nb = 0 if regression else len(self.partition)
         self.net = DistanceUNet(UNetConfig(num_bins=nb, width=width, context_dilations=tuple(context_dilations)))
         self.new_weights: list[str] = []
@@ -176,6 +187,9 @@ class DistanceModel(L.LightningModule):
                 raise ValueError(f"init_from {init_from}: trained for the partition {theirs} (None: regression), this model has {mine}")
         if channels_last:
             self.net = self.net.to(memory_format=torch.channels_last)
+        if compile:
+            # in place: the weights keep their names (checkpoints, init_from and export alike)
+            self.net.compile(backend=compile_backend)
         self.register_buffer("weights", bin_weights(max(nb, 2)), persistent=False)
         self._conf: torch.Tensor | None = None
         self.validated_at_step: int | None = None
