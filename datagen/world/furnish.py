@@ -277,14 +277,16 @@ def bathroom(pl: RoomPlacer) -> None:
         pl.against_wall("bathtub")
 
 
-def office(pl: RoomPlacer) -> None:
+def office(pl: RoomPlacer, plant_p: float = 0.4, couch_p: float | None = 0.15) -> None:
+    """A desk with its chair, shelves, sometimes a plant, a couch (None: never, and no draw
+    for it), a cabinet, a clock."""
     if chance(pl, 0.95):
         desk_set(pl)
     if chance(pl, 0.7):
         shelf(pl)
-    if chance(pl, 0.4):
+    if chance(pl, plant_p):
         pl.in_corner("potted_plant")
-    if chance(pl, 0.15):
+    if couch_p is not None and chance(pl, couch_p):
         pl.against_wall("couch")
     if chance(pl, 0.3):
         pl.against_wall("cabinet")

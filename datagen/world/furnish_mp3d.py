@@ -33,6 +33,7 @@ from datagen.world.furnish import (
     shelf,
     side_of,
 )
+from datagen.world.furnish import office as _office
 from datagen.world.furniture import sample_size
 from datagen.world.placement import OPPOSITE, RoomPlacer
 from datagen.world.scene import SceneObject
@@ -115,20 +116,6 @@ def kitchen(pl: RoomPlacer, eat_in: bool = False) -> None:
         pl.against_wall("refrigerator")
     if eat_in and (pl.x1 - pl.x0) * (pl.y1 - pl.y0) > 10 and chance(pl, 0.6):
         dining_set(pl, ((pl.x0 + pl.x1) / 2, (pl.y0 + pl.y1) / 2), 1.3, 0.7)
-
-
-def office(pl: RoomPlacer) -> None:
-    """A desk with its chair, shelves, a cabinet; rarely a plant, no couch."""
-    if chance(pl, 0.95):
-        desk_set(pl)
-    if chance(pl, 0.7):
-        shelf(pl)
-    if chance(pl, 0.12):
-        pl.in_corner("potted_plant")
-    if chance(pl, 0.3):
-        pl.against_wall("cabinet")
-    if chance(pl, 0.2):
-        pl.on_wall("wall_clock", float(pl.rng.uniform(1.7, 2.0)))
 
 
 def clutter(pl: RoomPlacer) -> None:
@@ -296,7 +283,8 @@ def utility_room(pl: RoomPlacer) -> None:
 
 RECIPES = {
     "living_room": living_room, "kitchen": kitchen, "dining_room": dining_room_fitted, "bedroom": bedroom,
-    "bathroom": bathroom, "office": office, "corridor": corridor, "family_room": family_room,
+    "bathroom": bathroom, "office": partial(_office, plant_p=0.12, couch_p=None),  # rarely a plant, no couch
+    "corridor": corridor, "family_room": family_room,
     "toilet": toilet_room, "closet": closet, "laundry": laundry, "entryway": entryway, "utility_room": utility_room,
 }
 

@@ -319,6 +319,20 @@ def _connect(plan: Plan, rng: np.random.Generator, cfg: PlanConfig) -> bool:
             if e is not None and e[3] - e[2] >= cfg.door_width_m[0] + cfg.wall_thickness_m + 0.3:
                 w = _link_weight(rooms[i].room_type, rooms[j].room_type) + rng.uniform(0, 0.5)
                 edges.append((w, i, j, e))
+    return connect_rooms(
+        plan, edges, rng, cfg.extra_opening_probability,
+        lambda i, j, e: make_opening(i, j, e, rooms, rng, cfg, plan.wall_thickness_m, plan.wall_height_m),
+        lambda i, j: "bathroom" not in (rooms[i].room_type, rooms[j].room_type),
+    )
+
+
+def connect_rooms(plan: Plan, edges: list, rng: np.random.Generator, extra_opening_probability: float,
+                  opening, loop_ok) -> bool:
+    """Openings on a minimum spanning tree of `edges` ((weight, i, j, shared edge), sorted by
+    weight here), made by `opening(i, j, edge)` (None: no opening fits there); then, on each
+    other edge that `loop_ok(i, j)` allows, an extra opening with `extra_opening_probability`
+    (loops in the plan). Appends to plan.openings; False when the tree does not reach every room."""
+    rooms = plan.rooms
     edges.sort(key=lambda t: t[0])
     parent = list(range(len(rooms)))
 
@@ -331,7 +345,7 @@ def _connect(plan: Plan, rng: np.random.Generator, cfg: PlanConfig) -> bool:
     used = set()
     for _w, i, j, e in edges:
         if find(i) != find(j):
-            op = make_opening(i, j, e, rooms, rng, cfg, plan.wall_thickness_m, plan.wall_height_m)
+            op = opening(i, j, e)
             if op is None:
                 continue
             parent[find(i)] = find(j)
@@ -340,9 +354,8 @@ def _connect(plan: Plan, rng: np.random.Generator, cfg: PlanConfig) -> bool:
     if len({find(i) for i in range(len(rooms))}) != 1:
         return False
     for _w, i, j, e in edges:
-        bath = "bathroom" in (rooms[i].room_type, rooms[j].room_type)
-        if (i, j) not in used and not bath and rng.random() < cfg.extra_opening_probability:
-            op = make_opening(i, j, e, rooms, rng, cfg, plan.wall_thickness_m, plan.wall_height_m)
+        if (i, j) not in used and loop_ok(i, j) and rng.random() < extra_opening_probability:
+            op = opening(i, j, e)
             if op is not None:
                 plan.openings.append(op)
     return True

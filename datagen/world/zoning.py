@@ -25,7 +25,7 @@ import numpy as np
 
 from datagen.world.corridor_block import corridor_layouts, max_aspect, min_side, to_block_frame
 from datagen.world.guillotine import split_rooms
-from datagen.world.layout import Opening, Plan, PlanConfig, PlanRoom, make_opening, shared_edge
+from datagen.world.layout import Plan, PlanConfig, PlanRoom, connect_rooms, make_opening, shared_edge
 from datagen.world.outline import TEMPLATES, Block, BlockShape, OutlineConfig, outline_rects, place_blocks, transform_rect
 from datagen.world.programme import Programme, ProgRoom, make_programme
 
@@ -177,36 +177,11 @@ def connect_zoned(plan: Plan, rng: np.random.Generator, cfg: PlanConfig) -> bool
             e = _door_edge(rooms[i], rooms[j], cfg)
             if e is not None:
                 edges.append((link_weight(rooms[i], rooms[j]) + rng.uniform(0, 0.5), i, j, e))
-    edges.sort(key=lambda t: t[0])
-    parent = list(range(len(rooms)))
-
-    def find(a: int) -> int:
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        return a
-
-    def opening(i, j, e) -> Opening | None:
-        return make_opening(i, j, e, rooms, rng, cfg, plan.wall_thickness_m, plan.wall_height_m, OPEN_PLAN)
-
-    used = set()
-    for _w, i, j, e in edges:
-        if find(i) != find(j):
-            op = opening(i, j, e)
-            if op is None:
-                continue
-            parent[find(i)] = find(j)
-            plan.openings.append(op)
-            used.add((i, j))
-    if len({find(i) for i in range(len(rooms))}) != 1:
-        return False
-    for _w, i, j, e in edges:
-        loop = rooms[i].room_type in LOOP_TYPES and rooms[j].room_type in LOOP_TYPES
-        if (i, j) not in used and loop and rng.random() < cfg.extra_opening_probability:
-            op = opening(i, j, e)
-            if op is not None:
-                plan.openings.append(op)
-    return True
+    return connect_rooms(
+        plan, edges, rng, cfg.extra_opening_probability,
+        lambda i, j, e: make_opening(i, j, e, rooms, rng, cfg, plan.wall_thickness_m, plan.wall_height_m, OPEN_PLAN),
+        lambda i, j: rooms[i].room_type in LOOP_TYPES and rooms[j].room_type in LOOP_TYPES,
+    )
 
 
 def _try_plan(kind: str, n_rooms: int, rng: np.random.Generator, cfg: PlanConfig, ocfg: OutlineConfig) -> Plan | None:
