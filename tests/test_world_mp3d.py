@@ -11,6 +11,8 @@ import cv2
 import numpy as np
 import pytest
 
+from datagen.explore.mapper import MapperConfig, SemanticMapper
+from datagen.world.camera import Pose
 from datagen.world.categories import TARGET_CATEGORIES
 from datagen.world.furnish import FurnishConfig
 from datagen.world.furnish_mp3d import RECIPES, furnish_rooms
@@ -28,14 +30,14 @@ from datagen.world.layout import make_plan
 from datagen.world.outline import OUTLINE_KINDS, OutlineConfig
 from datagen.world.placement import RoomPlacer
 from datagen.world.programme import MAX_BEDROOMS, MAX_TOILETS, room_counts
-from datagen.world.worlds import DEFAULT_WORLD, WORLDS, world_config
+from datagen.world.worlds import DEFAULT_WORLD, WORLDS, global_map_cells, world_config
 from datagen.world.zoning import make_zoned_plan
 
 MP3D = world_config("mp3d")
 N_HOUSES = 10
 N_PLANS = 80  # plans alone are cheap (a few ms): the zoning tendencies are measured on these
 MP3D_ROOM_TYPES = {"living_room", "family_room", "kitchen", "dining_room", "bedroom", "bathroom", "toilet", "closet",
-                   "corridor", "office", "laundry", "entryway", "utility_room"}
+                   "corridor", "office", "laundry", "entryway", "utility_room", "garage"}
 
 
 def _scene_hash(scene, meta: bool = True) -> str:
@@ -59,7 +61,11 @@ SMALL_GENERATOR_HASHES = {
 # Whole houses, remeasured after the rasteriser's cell-boundary fix, which bumped the meta's
 # generator_version to "2" and leaves these seeds' houses as they were (it changes about 1 % of
 # small seeds, through which furnishing passes check_house).
-SMALL_HOUSE_HASHES = {1: "1d194bd2863ad95f", 2: "d750ab4fdf74a57c", 3: "51ce4a9f57607af3", 1_000_000: "9231579d47e90fb1"}
+# Remeasured when generator_version became "3" (the mp3d world's garages and halls): only
+# the meta's version changed; SMALL_GEOMETRY_HASHES, the same houses without their meta,
+# are those of version "2".
+SMALL_HOUSE_HASHES = {1: "ef52c2cfa66de204", 2: "3ab6ddd9240db436", 3: "acd36d33071da935", 1_000_000: "2b2160834a471774"}
+SMALL_GEOMETRY_HASHES = {1: "b12e2b7a6b471602", 2: "c468db17ce228d84", 3: "283320e2b86978bd", 1_000_000: "158821de34dde142"}
 
 
 def test_small_world_generator_is_unchanged():
@@ -77,6 +83,7 @@ def test_small_houses_are_unchanged_and_record_no_world():
         scene = generate_house(seed, world_config("small"))
         assert not {"world", "outline", "room_types"} & set(scene.meta)
         assert _scene_hash(scene) == expected, seed
+        assert _scene_hash(scene, meta=False) == SMALL_GEOMETRY_HASHES[seed], seed
 
 
 @pytest.fixture(scope="module")
@@ -296,3 +303,26 @@ def test_configs_reject_contradictions():
     with pytest.raises(ValueError, match="name"):
         HouseConfig(name="")
     assert set(RECIPES) == MP3D_ROOM_TYPES
+
+
+def test_the_global_map_holds_the_whole_house_from_any_start(houses):
+    """From the traversable cells farthest out in each direction, a mapper of the world's
+    global map size (HouseConfig.global_map_cells) holds every floor cell of the house."""
+    assert global_map_cells("small") == MapperConfig().global_size_cells == 480 and global_map_cells("mp3d") == 960
+    mapper = SemanticMapper(MapperConfig(global_size_cells=global_map_cells("mp3d")))
+    small = SemanticMapper(MapperConfig())
+    outside_small = 0
+    for _, td in houses:
+        rc = np.argwhere(td.floor)
+        xy = np.array([td.grid.cell_center_m(r, c) for r, c in rc[[rc[:, 0].argmin(), rc[:, 0].argmax(), rc[:, 1].argmin(), rc[:, 1].argmax()]]])
+        free = np.argwhere(td.traversable)
+        starts = free[[free[:, 0].argmin(), free[:, 0].argmax(), free[:, 1].argmin(), free[:, 1].argmax()]]
+        for r, c in starts:
+            x, y = td.grid.cell_center_m(r, c)
+            for m in (mapper, small):
+                m.reset(Pose(float(x), float(y), 0.0))
+            assert all(mapper.in_global_map(Pose(float(px), float(py), 0.0)) for px, py in xy)
+            outside_small += not all(small.in_global_map(Pose(float(px), float(py), 0.0)) for px, py in xy)
+    assert outside_small > 0  # the paper's 24 m map would not do: the test has teeth
+    with pytest.raises(ValueError, match="unknown world"):
+        global_map_cells("nowhere")

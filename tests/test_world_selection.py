@@ -122,3 +122,31 @@ def test_a_suite_runs_on_its_worlds_houses_and_keeps_apart_from_other_worlds(tmp
         evaluate(tiny_eval(tmp_path / "preset", "small"), progress=False)
     with pytest.raises(MergeError, match=r"differ in more than their houses.*settings\.suite\.world: 'six_to_eight' -> 'small'"):
         check_mergeable([load_run(tmp_path / "preset"), load_run(tmp_path / "small")])
+
+
+def test_data_and_evaluation_use_the_worlds_global_map(tmp_path, monkeypatch):
+    """HouseConfig.global_map_cells sizes the agent's global map in data generation and in
+    the evaluator's navigator alike; a navigator configured larger keeps its own."""
+    wide = dataclasses.replace(SIX_TO_EIGHT, name="wide", global_map_cells=720)
+    monkeypatch.setitem(worlds.WORLDS, "wide", wide)
+    from datagen.dataset import generate
+
+    sizes = []
+    real = generate.SemanticMapper
+    monkeypatch.setattr(generate, "SemanticMapper", lambda cfg: sizes.append(cfg.global_size_cells) or real(cfg))
+    cfg = DataGenConfig(world="wide", num_shards=1, episodes_per_shard=1, steps_per_episode=8, sample_every_steps=8)
+    res = generate.generate_shard(cfg, 0)
+    assert sizes == [720] and res.samples["maps"].shape[0] == 1
+
+    ncfg = runner.NavigatorConfig()
+    assert runner.world_navigator(ncfg, "wide").mapper.global_size_cells == 720
+    assert runner.world_navigator(ncfg, "small") == ncfg  # the paper's 480
+    big = dataclasses.replace(ncfg, mapper=dataclasses.replace(ncfg.mapper, global_size_cells=1000))
+    assert runner.world_navigator(big, "wide") == big
+    built = []
+    real_nav = runner.Navigator
+    monkeypatch.setattr(runner, "Navigator", lambda c, *a: built.append(c.mapper.global_size_cells) or real_nav(c, *a))
+    evaluate(tiny_eval(tmp_path / "wide", "wide"), progress=False)
+    assert built == [720]
+    with pytest.raises(ValueError, match="global_map_cells must be an int >= the local map's 240"):
+        dataclasses.replace(SIX_TO_EIGHT, global_map_cells=200)

@@ -83,7 +83,7 @@ from datagen.world.scans import load_scan
 from datagen.world.scene import Scene
 from datagen.world.simulator import SimConfig, Simulator
 from datagen.world.topdown import TopDownMaps, compute_topdown
-from datagen.world.worlds import DEFAULT_WORLD, WORLDS, world_config
+from datagen.world.worlds import DEFAULT_WORLD, WORLDS, global_map_cells, world_config
 
 GT_TARGETS = ("findable", "all")
 
@@ -201,7 +201,7 @@ class ShardResult:
 
 # The version of the sampling procedure (policies, planner, mapper): a store made by another
 # version is never resumed, since its shards would mix two procedures.
-DATAGEN_VERSION = "5"
+DATAGEN_VERSION = "6"
 
 # Data generation replans the FMM field at most every 8 steps unless the map changes
 # within reach (see PlannerConfig.replan_every_steps): exploration only needs coverage,
@@ -227,7 +227,8 @@ def ground_truth(cfg: DataGenConfig, scene: Scene, td: TopDownMaps, mapper_cfg: 
 def generate_shard(cfg: DataGenConfig, shard: int, mapper_cfg: MapperConfig | None = None) -> ShardResult:
     """All samples of one shard, in memory (pure: no I/O)."""
     t0 = time.perf_counter()
-    mcfg = mapper_cfg or MapperConfig()
+    # the world's global map (GLOBAL_MAP_CELLS), as the evaluator's navigator has it
+    mcfg = mapper_cfg or MapperConfig(global_size_cells=global_map_cells(cfg.world))
     seed, scene, td = load_house(cfg, shard)
     gt = ground_truth(cfg, scene, td, mcfg)
     rng = np.random.default_rng([cfg.seed, shard])

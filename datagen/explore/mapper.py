@@ -33,7 +33,7 @@ import cv2
 import numpy as np
 
 from datagen.spec import SPEC
-from datagen.world.camera import CameraConfig, Pose, depth_to_points
+from datagen.world.camera import CameraConfig, Pose, camera_to_world
 from datagen.world.categories import NUM_MAP_CHANNELS, NUM_SEMANTIC
 from datagen.world.topdown import GridSpec
 
@@ -182,28 +182,35 @@ class SemanticMapper:
                 f"the camera's {cam.width_px} x {cam.height_px} at any stride"
             )
         valid = (depth_m >= cam.min_depth_m) & (depth_m <= cam.max_depth_m)
-        pts = depth_to_points(depth_m, pose, cam, stride)[valid]
-        sem = semantic[valid]
         pix = np.flatnonzero(valid)
+        # the world points of the valid pixels only (depth_to_points, restricted)
+        R, t = camera_to_world(pose, cam)
+        pts = (cam.camera_rays(stride).reshape(-1, 3)[pix] * depth_m.reshape(-1)[pix, None]) @ R.T + t
+        sem = semantic.reshape(-1)[pix]
         n = cfg.global_size_cells
         col = np.floor((pts[:, 0] - self.grid.origin_xy_m[0]) / cfg.cell_size_m).astype(np.int64)
         row = np.floor((pts[:, 1] - self.grid.origin_xy_m[1]) / cfg.cell_size_m).astype(np.int64)
         inside = (row >= 0) & (row < n) & (col >= 0) & (col < n)
         row, col, z, sem, pix = row[inside], col[inside], pts[inside, 2], sem[inside], pix[inside]
-        # explored: this frame's floor projection, small gaps closed, OR-ed into the map
-        frame = np.zeros((n, n), dtype=np.uint8)
-        frame[row, col] = 1
+        # explored: this frame's floor projection, small gaps closed, OR-ed into the map;
+        # on the frame's bounding box only (a step costs the same in any size of map)
         if len(row):
-            r0, r1 = max(row.min() - 3, 0), min(row.max() + 4, n)
-            c0, c1 = max(col.min() - 3, 0), min(col.max() + 4, n)
-            frame[r0:r1, c0:c1] = cv2.morphologyEx(frame[r0:r1, c0:c1], cv2.MORPH_CLOSE, self._close)
-        self.global_map[EXPLORED] |= frame.astype(bool)
+            r0, r1 = max(int(row.min()) - 3, 0), min(int(row.max()) + 4, n)
+            c0, c1 = max(int(col.min()) - 3, 0), min(int(col.max()) + 4, n)
+            frame = np.zeros((r1 - r0, c1 - c0), dtype=np.uint8)
+            frame[row - r0, col - c0] = 1
+            frame = cv2.morphologyEx(frame, cv2.MORPH_CLOSE, self._close)
+            self.global_map[EXPLORED, r0:r1, c0:c1] |= frame.astype(bool)
         band = (z >= cfg.obstacle_min_height_m) & (z <= cfg.obstacle_max_height_m)
-        self.global_map[OBSTACLE, row[band], col[band]] = True
-        high = band & (z >= cfg.tall_min_height_m)
-        self.tall[row[high], col[high]] = True
+        brow, bcol, bpix, bz, bsem = row[band], col[band], pix[band], z[band], sem[band]
+        if not (self.global_map.flags.c_contiguous and self.tall.flags.c_contiguous):
+            raise RuntimeError("the mapper's global_map and tall must stay C-contiguous (written through flat views)")
+        flat = self.global_map.reshape(-1)  # (channel, row, col) -> one index: no 3-D fancy indexing
+        cell = brow * n + bcol
+        flat[OBSTACLE * n * n + cell] = True
+        self.tall.reshape(-1)[cell[bz >= cfg.tall_min_height_m]] = True
         # this frame's band points (global cells and flat pixel indices into the frame):
         # for callers that weigh evidence over frames (the navigator's votes)
-        self.last_band = (row[band], col[band], pix[band])
-        lab = band & (sem >= 0) & (sem < NUM_SEMANTIC)
-        self.global_map[2 + sem[lab].astype(np.int64), row[lab], col[lab]] = True
+        self.last_band = (brow, bcol, bpix)
+        lab = (bsem >= 0) & (bsem < NUM_SEMANTIC)
+        flat[(2 + bsem[lab].astype(np.int64)) * (n * n) + cell[lab]] = True

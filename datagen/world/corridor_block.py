@@ -26,11 +26,12 @@ from datagen.world.programme import ProgRoom
 # Shortest side per room type (m): a door needs 1.22 m of wall (0.8 m, the wall thickness
 # and 0.15 m each side), a dining table with chairs and walkways around it 3.4 m.
 MIN_SIDE_M = {"bathroom": 1.7, "toilet": 1.3, "closet": 1.3, "corridor": 1.3, "laundry": 1.6, "utility_room": 1.4,
-              "entryway": 1.6, "dining_room": 3.4, "living_room": 3.4, "family_room": 3.2, "bedroom": 2.6}
+              "entryway": 1.6, "dining_room": 3.4, "living_room": 3.4, "family_room": 3.2, "bedroom": 2.6,
+              "garage": 3.2}
 DEFAULT_MIN_SIDE_M = 2.4
 DEFAULT_MAX_ASPECT = 2.8
 STACKED_FAR_MIN_M = 1.45  # the room behind another in a row: its door on a neighbour's side
-MAX_ASPECT = {"corridor": math.inf, "closet": 3.5, "entryway": 3.2, "laundry": 3.2, "utility_room": 3.2, "toilet": 3.0}
+MAX_ASPECT = {"corridor": math.inf, "closet": 3.5, "entryway": 3.2, "laundry": 3.2, "utility_room": 3.2, "toilet": 3.0, "garage": 2.5}
 
 
 def _slots(units: list[list[ProgRoom]], end_room: bool, cfg: OutlineConfig, rng: np.random.Generator):
@@ -121,7 +122,7 @@ def _sides(groups, tail, end_m2: float, rows_m: float, cw: float, rng: np.random
             sides[k] += g
             load[k] += a
         sides[0] += tail
-        if not sides[0] or (not sides[1] and not end_m2):
+        if not sides[0] or not sides[1]:  # an empty row would leave its band of the block unroofed floor
             continue
         db = rows_m / 2
         for _ in range(3):  # the end room's share of the second row's band, from its depth

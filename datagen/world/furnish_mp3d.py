@@ -40,7 +40,7 @@ from datagen.world.scene import SceneObject
 
 # Furnishing order: the rooms that define a home first, so that caps bind in the others.
 PRIORITY = ("living_room", "kitchen", "dining_room", "family_room", "bedroom", "bathroom", "office", "toilet",
-            "entryway", "laundry", "utility_room", "closet", "corridor")
+            "entryway", "laundry", "utility_room", "garage", "closet", "corridor")
 # Clutter here is small things only: a chair or a plant dropped anywhere would scatter the
 # targets that the recipes keep in their rooms (chairs at tables and desks, plants in the
 # public rooms).
@@ -81,7 +81,7 @@ def living_room(pl: RoomPlacer, eat_in: bool = False) -> None:
         ct = pl.anywhere("coffee_table", None, center, 0.1, c.yaw_deg, margin_m=0.3)
         if ct is not None:
             pl.maybe_on_top(ct, {"vase": 0.3, "cup": 0.3, "book": 0.3, "bottle": 0.1}, 2)
-    if chance(pl, 0.1):
+    if chance(pl, 0.04):
         pl.against_wall("armchair")
     if chance(pl, 0.6):
         pl.in_corner("potted_plant")
@@ -155,7 +155,7 @@ def family_room(pl: RoomPlacer) -> None:
         ct = pl.anywhere("coffee_table", None, center, 0.1, c.yaw_deg, margin_m=0.3)
         if ct is not None:
             pl.maybe_on_top(ct, {"book": 0.3, "cup": 0.3, "vase": 0.2}, 2)
-    if chance(pl, 0.1):
+    if chance(pl, 0.04):
         pl.against_wall("armchair")
     if chance(pl, 0.5):
         shelf(pl)
@@ -281,11 +281,30 @@ def utility_room(pl: RoomPlacer) -> None:
         pl.against_wall("cabinet")
 
 
+def garage(pl: RoomPlacer) -> None:
+    """Storage along the walls, boxes in the corners, a workbench (a counter) with bottles;
+    floor for a car, no target."""
+    for p in (0.9, 0.5, 0.3):
+        if chance(pl, p):
+            s = pl.against_wall("shelf")
+            if s is not None:
+                pl.maybe_on_top(s, {"bottle": 0.5, "book": 0.1, "cup": 0.1}, 2)
+    if chance(pl, 0.5):
+        bench = pl.against_wall("counter", size_m=(float(pl.rng.uniform(1.2, 2.0)), 0.6, 0.9))
+        if bench is not None:
+            pl.maybe_on_top(bench, {"bottle": 0.5, "cup": 0.2}, 2)
+    for _ in range(int(pl.rng.integers(0, 4))):
+        pl.in_corner("storage_box")
+    if chance(pl, 0.4):
+        pl.against_wall("cabinet")
+
+
 RECIPES = {
     "living_room": living_room, "kitchen": kitchen, "dining_room": dining_room_fitted, "bedroom": bedroom,
     "bathroom": bathroom, "office": partial(_office, plant_p=0.12, couch_p=None),  # rarely a plant, no couch
     "corridor": corridor, "family_room": family_room,
     "toilet": toilet_room, "closet": closet, "laundry": laundry, "entryway": entryway, "utility_room": utility_room,
+    "garage": garage,
 }
 
 

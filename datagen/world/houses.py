@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from datagen.spec import SPEC
 from datagen.world.categories import LABEL_CEILING, LABEL_FLOOR, LABEL_WALL, TARGET_CATEGORIES
 from datagen.world.furnish import FurnishConfig, furnish_room
 from datagen.world.furnish_mp3d import furnish_rooms
@@ -29,7 +30,7 @@ from datagen.world.scene import Door, Room, Scene, SceneObject
 from datagen.world.topdown import TopDownConfig, TopDownMaps, compute_topdown
 from datagen.world.zoning import make_zoned_plan
 
-GENERATOR_VERSION = "2"
+GENERATOR_VERSION = "3"
 # Disjoint seed ranges per split: house i of a split has seed start + i.
 SPLIT_SEEDS: dict[str, tuple[int, int]] = {
     "train": (0, 1_000_000),
@@ -58,6 +59,9 @@ class HouseConfig:
     plan_tries: int = 20
     name: str = "small"  # the world's name (recorded in the meta of every world but small)
     outline: OutlineConfig | None = None
+    # The agent's global map in this world (square, cells of SPEC.map.cell_size_m): data
+    # generation and the evaluator's navigator both use it (see datagen/world/worlds.py).
+    global_map_cells: int = SPEC.map.global_size_cells
 
     def __post_init__(self) -> None:
         if not self.name or not self.name.isidentifier():
@@ -68,6 +72,8 @@ class HouseConfig:
             raise ValueError(f"max_island_m2 must be >= 0, got {self.max_island_m2}")
         if self.furnish_tries < 1 or self.plan_tries < 1:
             raise ValueError("furnish_tries and plan_tries must be >= 1")
+        if not (isinstance(self.global_map_cells, int) and self.global_map_cells >= SPEC.map.local_size_cells):
+            raise ValueError(f"global_map_cells must be an int >= the local map's {SPEC.map.local_size_cells}, got {self.global_map_cells!r}")
 
 
 def house_seed(split: str, index: int) -> int:

@@ -6,14 +6,16 @@ zoning.py, adds one per private wing) in the groups the layout keeps together:
 - `public`: entryway, living room, dining room, kitchen, in zone order (the dining room
   between the living room and the kitchen, the entry, and in larger houses a hall, at
   the living room's end);
-- `service`: family room, office, laundry, utility room, half bath ("toilet"): a service
-  wing where the outline has one, else appended to the public rooms next to the kitchen;
+- `service`: family room, office, laundry, utility room, half bath ("toilet"), garage: a
+  service wing where the outline has one, else appended to the public rooms next to the
+  kitchen;
 - `private`: units that stay side by side, each a bedroom with its closet and, for the
   master bedroom, its bathroom (a suite), or a shared bathroom, or a linen closet.
 
 Counts follow real homes rather than the room count: two to four bedrooms, one to three
 toilets in all (bathrooms and half baths), one kitchen, living and dining room; a larger
-house gets more closets, service rooms and corridors, not more instances of every target.
+house gets more closets, service rooms, halls and a garage, not more instances of every
+target: floor where no goal is in sight, as in real homes.
 """
 
 from __future__ import annotations
@@ -24,10 +26,10 @@ import numpy as np
 
 # Floor area (m^2) per room type in Matterport3D-scale houses: (low, high).
 MP3D_AREA_M2: dict[str, tuple[float, float]] = {
-    "living_room": (16.0, 26.0),
-    "family_room": (14.0, 22.0),
+    "living_room": (14.0, 21.0),
+    "family_room": (12.0, 18.0),
     "kitchen": (10.0, 17.0),
-    "dining_room": (12.0, 18.0),
+    "dining_room": (10.5, 15.0),
     "bedroom": (10.0, 14.5),
     "bathroom": (4.0, 7.0),
     "toilet": (2.0, 3.2),
@@ -36,7 +38,8 @@ MP3D_AREA_M2: dict[str, tuple[float, float]] = {
     "laundry": (4.0, 7.0),
     "entryway": (4.5, 9.0),
     "utility_room": (3.0, 6.0),
-    "corridor": (5.0, 9.0),  # a hall in the public zone (the private corridors follow their blocks)
+    "corridor": (7.0, 13.0),  # a hall in the public zone (the private corridors follow their blocks)
+    "garage": (18.0, 30.0),
 }
 MASTER_BEDROOM_M2 = (14.0, 20.0)
 MASTER_BATHROOM_M2 = (6.0, 9.5)
@@ -44,7 +47,10 @@ MAX_BEDROOMS = 4
 BEDROOM_SHARE = (0.1, 0.17)  # bedrooms per room of the house: three in a house of 20 rooms, mostly
 MAX_TOILETS = 3  # bathrooms and half baths together
 PUBLIC_CORE = ("living_room", "dining_room", "kitchen")
-HALL_PROBABILITY = 0.5  # houses of 13 rooms or more: a hall in the public zone
+HALL_PROBABILITY = 0.8  # houses of HALL_MIN_ROOMS rooms or more: a hall in the public zone
+HALL_MIN_ROOMS = 11
+GARAGE_PROBABILITY = 0.9  # houses of GARAGE_MIN_ROOMS rooms or more: an attached garage (no target in it)
+GARAGE_MIN_ROOMS = 10
 
 
 @dataclass
@@ -95,8 +101,10 @@ def room_counts(n_rooms: int, rng: np.random.Generator) -> dict[str, int]:
             counts["dining_room"] = 0
         else:
             counts["bedroom"] -= 1
-    if n_rooms >= 13 and rng.random() < HALL_PROBABILITY:
+    if n_rooms >= HALL_MIN_ROOMS and rng.random() < HALL_PROBABILITY:
         counts["corridor"] = 1
+    if n_rooms >= GARAGE_MIN_ROOMS and rng.random() < GARAGE_PROBABILITY:
+        counts["garage"] = 1
     # optional types: (weight, most of it, smallest house that has it)
     optional = {
         "entryway": (3.0, 1, 9),
@@ -164,15 +172,16 @@ def make_programme(n_rooms: int, rng: np.random.Generator) -> Programme:
         (front if front and rng.random() < 0.6 else service).append(ProgRoom("toilet", _area("toilet", rng)))
     prog.public = front + public
 
-    # service rooms: family room first (beside the kitchen), then office, laundry, utility
-    for t in ("family_room", "office", "laundry", "utility_room"):
+    # service rooms: family room first (beside the kitchen), then office, laundry, utility,
+    # the garage at the wing's end
+    for t in ("family_room", "office", "laundry", "utility_room", "garage"):
         for _ in range(counts.get(t, 0)):
             room = ProgRoom(t, _area(t, rng))
             if t == "laundry" and rng.random() < 0.35:
                 prog.private.insert(int(rng.integers(1, len(prog.private) + 1)), [room])
             else:
                 service.append(room)
-    order = {"family_room": 0, "toilet": 1, "office": 2, "laundry": 3, "utility_room": 4}
+    order = {"family_room": 0, "toilet": 1, "office": 2, "laundry": 3, "utility_room": 4, "garage": 5}
     prog.service = sorted(service, key=lambda r: order[r.room_type])
     for _ in range(closets):  # linen closets in the bedroom zone
         prog.private.insert(int(rng.integers(1, len(prog.private) + 1)), [ProgRoom("closet", _area("closet", rng))])

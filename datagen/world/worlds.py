@@ -8,7 +8,8 @@ stays for tests and the demo, and is the default until a model is trained on `mp
 (corridors included) of the kinds Matterport3D labels, laid out by zone inside a
 rectangular, L-, U- or T-shaped outline of at most 23 m a side (datagen/world/zoning.py),
 furnished with densities per room type and at most a few instances of each target per
-house (datagen/world/furnish_mp3d.py). A world's name is recorded wherever houses are made
+house (datagen/world/furnish_mp3d.py), and an agent's global map of 48 m (the small
+world's is the paper's 24 m). A world's name is recorded wherever houses are made
 from it (stores, evaluation runs, and the meta of every house but the small world's), so
 that two runs on different worlds never mix.
 """
@@ -27,7 +28,7 @@ MP3D = HouseConfig(
         max_rooms=25,
         max_extent_m=23.0,
         corridor_width_m=(1.3, 1.7),
-        extra_opening_probability=0.35,  # between public rooms and corridors only: loops
+        extra_opening_probability=0.25,  # between public rooms and corridors only: loops
         door_width_m=(0.8, 1.0),  # interior doors: a narrow view into the next room
         passage_probability=0.1,  # open-plan neighbours: mostly doors, so that a room hides the next
     ),
@@ -40,10 +41,18 @@ MP3D = HouseConfig(
             ("living_room", 0.3), ("family_room", 0.3), ("kitchen", 0.25), ("dining_room", 0.2), ("office", 0.3),
             ("bedroom", 0.2), ("bathroom", 0.1), ("toilet", 0.05), ("closet", 0.1), ("corridor", 0.05),
             ("laundry", 0.15), ("entryway", 0.1), ("utility_room", 0.2),
+            ("garage", 0.2),
         ),
         max_per_house=(("tv", 1), ("couch", 1), ("potted plant", 1), ("bed", 4), ("toilet", 3)),
     ),
     plan_tries=10,
+    # The agent starts at the centre of its global map, so the map must reach the house's
+    # full extent in every direction from any start: twice the largest side. 960 cells
+    # (48 m) hold a 23 m house from any start; the paper's 480 (24 m, the small world's,
+    # whose houses are at most 16.2 m long on the test split) would cut off 14 % of an
+    # mp3d house's floor from a random start, up to 67 %. The planner's cost does not grow
+    # with the map: its fields are cropped to the explored area (datagen/explore/planner.py).
+    global_map_cells=960,
 )
 
 WORLDS: dict[str, HouseConfig] = {
@@ -58,6 +67,11 @@ def world_config(name: str) -> HouseConfig:
     if name not in WORLDS:
         raise ValueError(f"unknown world {name!r}; expected one of {list(WORLDS)}")
     return WORLDS[name]
+
+
+def global_map_cells(name: str) -> int:
+    """The side of the agent's global map in world `name` (HouseConfig.global_map_cells)."""
+    return world_config(name).global_map_cells
 
 
 for _name, _cfg in WORLDS.items():  # a world's config carries its own name

@@ -50,6 +50,8 @@ PAIR_WEIGHT: dict[frozenset[str], float] = {
         (("utility_room", "corridor"), 0.8), (("office", "corridor"), 0.7), (("office", "entryway"), 0.8),
         (("office", "living_room"), 0.9), (("office", "family_room"), 1.0), (("bedroom", "living_room"), 2.0),
         (("bedroom", "family_room"), 2.0),
+        (("garage", "laundry"), 0.6), (("garage", "utility_room"), 0.7), (("garage", "kitchen"), 0.9),
+        (("garage", "entryway"), 0.8), (("garage", "corridor"), 0.8), (("garage", "family_room"), 1.2),
     ]
 }
 PRIVATE_OR_WET = frozenset({"bedroom", "bathroom", "toilet", "closet", "laundry", "utility_room"})

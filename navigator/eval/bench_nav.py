@@ -1,7 +1,7 @@
 """Navigator latency benchmark (`distnav bench nav`): per-module milliseconds per step in the
 form of the paper's table IV, for Ours-CF with the simulated detector, in one process.
 
-    distnav bench nav [--export data/exports/shipped] [--houses 2] [--threads 2 1]    # = python -m navigator.eval.bench_nav
+    distnav bench nav [--export data/exports/shipped] [--world small] [--houses 2] [--threads 2 1]    # = python -m navigator.eval.bench_nav
 
 One process, `--threads` torch threads (the evaluator's workers use 1 each); the simulator's
 rendering is timed apart, since the paper's total leaves the sensor out.
@@ -14,15 +14,16 @@ import json
 import torch
 
 from datagen.stage_cli import save_results, stage_parser
+from datagen.world.worlds import DEFAULT_WORLD, WORLDS
 from navigator.eval.episodes import SuiteConfig, make_episodes
 from navigator.eval.evaluate import timing_ms
 from navigator.eval.report import timing_markdown
 from navigator.eval.runner import EvalConfig, run_house
 
 
-def bench(export: str, houses: int, threads: int, max_steps: int) -> dict:
+def bench(export: str, houses: int, threads: int, max_steps: int, world: str = DEFAULT_WORLD) -> dict:
     torch.set_num_threads(threads)
-    suite = SuiteConfig(num_houses=houses, episodes_per_house=1, max_steps=max_steps)
+    suite = SuiteConfig(world=world, num_houses=houses, episodes_per_house=1, max_steps=max_steps)
     cfg = EvalConfig(export=export, out="/tmp/distnav-bench-nav", suite=suite, methods=("Ours-CF",), semantics=("detector",), figures=0)
     timing: dict[str, float] = {}
     for e in make_episodes(suite):
@@ -35,6 +36,7 @@ def bench(export: str, houses: int, threads: int, max_steps: int) -> dict:
 def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     ap = stage_parser(__doc__, prog)
     ap.add_argument("--export", default=EvalConfig.export, help="the export folder Ours-CF runs with")
+    ap.add_argument("--world", type=str, default=DEFAULT_WORLD, choices=list(WORLDS), help="the named world of the test houses")
     ap.add_argument("--houses", type=int, default=2, help="test houses, one episode each")
     ap.add_argument("--max-steps", type=int, default=200, help="the step budget of an episode (actions)")
     ap.add_argument("--threads", type=int, nargs="+", default=[2, 1], help="torch thread counts, one measurement each")
@@ -42,7 +44,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     a = ap.parse_args(argv)
     out = {}
     for t in a.threads:
-        ms = bench(a.export, a.houses, t, a.max_steps)
+        ms = bench(a.export, a.houses, t, a.max_steps, a.world)
         out[f"{t}_threads"] = {k: round(v, 1) for k, v in ms.items()}
         print(f"## {t} torch thread(s)\n")
         print(timing_markdown({k: v for k, v in ms.items() if not k.startswith("simulator")}))

@@ -32,6 +32,7 @@ from datagen.spec import STOP
 from datagen.stage_cli import require
 from datagen.world.camera import Pose
 from datagen.world.simulator import SimConfig, Simulator
+from datagen.world.worlds import global_map_cells
 from navigator.agent.config import NavigatorConfig
 from navigator.agent.distance import ModelDistance
 from navigator.agent.navigator import Navigator
@@ -85,6 +86,15 @@ class EvalConfig:
                 f"findable goals and the training ground truth assume the default band "
                 f"{suite_band[0]:.2f}..{suite_band[1]:.2f} m: episodes would target objects this map cannot show"
             )
+
+
+def world_navigator(ncfg: NavigatorConfig, world: str) -> NavigatorConfig:
+    """`ncfg` with a global map at least as large as world `world` needs
+    (datagen/world/worlds.py GLOBAL_MAP_CELLS: the whole house from any start)."""
+    need = global_map_cells(world)
+    if ncfg.mapper.global_size_cells >= need:
+        return ncfg
+    return replace(ncfg, mapper=replace(ncfg.mapper, global_size_cells=need))
 
 
 def episode_seed(spec: EpisodeSpec, label: str) -> int:
@@ -235,7 +245,7 @@ def iter_house(cfg: EvalConfig, house_seed: int, episodes: list[EpisodeSpec], fi
     doors = OracleDoorClassifier(td)
     row = None
     for (label, strategy, sem, export), spec in todo:
-        ncfg = replace(cfg.navigator, strategy=strategy)
+        ncfg = world_navigator(replace(cfg.navigator, strategy=strategy), cfg.suite.world)
         if label != row:  # one navigator per row, reset for each of its episodes
             row = label
             source = OracleDistance(target_gt, td.grid) if strategy == "oracle" else _model(export, ncfg.bin_value) if export is not None else None
