@@ -49,9 +49,43 @@ def masked_mean(values: torch.Tensor, mask: torch.Tensor, pair_weight: torch.Ten
     return per_target.mean()
 
 
+class MaskedCells:
+    """The cells of B_exp of a batch, gathered once: losses are computed on these alone
+    (B_exp is a small part of the map, so a whole-map cross-entropy spends most of its
+    log-softmax and its backward on cells the mask then drops). The result equals the
+    whole-map computation followed by masked_mean, up to the order of the sums.
+
+        cells = MaskedCells(mask)                      # mask (B, H, W) bool
+        err = weighted_ce(cells.take(logits), cells.take(bins), weights)   # (N, T)
+        loss = cells.mean(err, pair_weight)            # as masked_mean(whole-map err, mask, pair_weight)
+    """
+
+    def __init__(self, mask: torch.Tensor):
+        self.batch = mask.shape[0]
+        self.b, self.r, self.c = mask.bool().nonzero(as_tuple=True)
+
+    def take(self, x: torch.Tensor) -> torch.Tensor:
+        """x (B, T, ..., H, W) -> (N, T, ...): its values at the masked cells."""
+        dims = list(range(x.dim()))
+        return x.permute(0, dims[-2], dims[-1], *dims[1:-2])[self.b, self.r, self.c]
+
+    def mean(self, err: torch.Tensor, pair_weight: torch.Tensor | None = None) -> torch.Tensor:
+        """masked_mean of the per-cell error `err` (N, T): per target over the masked cells
+        (weighted by the pairs' weights), then over targets; 0 for a target without one."""
+        w = torch.ones(self.batch, err.shape[1], dtype=err.dtype, device=err.device) if pair_weight is None else pair_weight.to(err.dtype)
+        w = w[self.b]
+        count = w.sum(0).clamp_min(1.0)
+        return ((err * w).sum(0) / count).mean()
+
+
 def weighted_ce(logits: torch.Tensor, bins: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
     """Per-cell class-weighted cross-entropy (B, T, H, W) of logits (B, T, n_b, H, W) against
-    bins (B, T, H, W) int64."""
+    bins (B, T, H, W) int64; or, on gathered cells (MaskedCells.take), (N, T) of logits
+    (N, T, n_b) against bins (N, T)."""
+    if logits.dim() == 3:
+        n, t, nb = logits.shape
+        ce = F.cross_entropy(logits.reshape(n * t, nb).float(), bins.reshape(n * t), reduction="none")
+        return ce.view(n, t) * weights[bins]
     b, t, nb, h, w = logits.shape
     ce = F.cross_entropy(logits.reshape(b * t, nb, h, w).float(), bins.reshape(b * t, h, w), reduction="none")
     return ce.view(b, t, h, w) * weights[bins]
@@ -59,8 +93,10 @@ def weighted_ce(logits: torch.Tensor, bins: torch.Tensor, weights: torch.Tensor)
 
 def weighted_ce_loss(logits: torch.Tensor, bins: torch.Tensor, mask: torch.Tensor, weights: torch.Tensor,
                      pair_weight: torch.Tensor | None = None) -> torch.Tensor:
-    """logits (B, T, n_b, H, W), bins (B, T, H, W) int64, mask (B, H, W) bool."""
-    return masked_mean(weighted_ce(logits, bins, weights), mask, pair_weight)
+    """logits (B, T, n_b, H, W), bins (B, T, H, W) int64, mask (B, H, W) bool; computed on
+    the masked cells only (MaskedCells)."""
+    cells = MaskedCells(mask)
+    return cells.mean(weighted_ce(cells.take(logits), cells.take(bins), weights), pair_weight)
 
 
 def huber_error(pred_m: torch.Tensor, distance_m: torch.Tensor, max_distance_m: float, huber_delta_m: float = 1.0) -> torch.Tensor:
@@ -71,7 +107,8 @@ def huber_error(pred_m: torch.Tensor, distance_m: torch.Tensor, max_distance_m: 
 
 def regression_loss(pred_m: torch.Tensor, distance_m: torch.Tensor, mask: torch.Tensor, max_distance_m: float,
                     huber_delta_m: float = 1.0, pair_weight: torch.Tensor | None = None) -> torch.Tensor:
-    return masked_mean(huber_error(pred_m, distance_m, max_distance_m, huber_delta_m), mask, pair_weight)
+    cells = MaskedCells(mask)
+    return cells.mean(huber_error(cells.take(pred_m), cells.take(distance_m), max_distance_m, huber_delta_m), pair_weight)
 
 
 def bin_weights(n_bins: int, device=None) -> torch.Tensor:

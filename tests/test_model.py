@@ -23,12 +23,15 @@ from datagen.world.bins import DEFAULT_PARTITION_M, PAPER_PARTITIONS_M, class_we
 from datagen.world.categories import MAP_CHANNELS, TARGET_CATEGORIES
 from model.export import EXPORT_VERSION, ExportConfig, load_export, save_export
 from model.losses import (
+    MaskedCells,
     bin_weights,
     bins_from_distance,
     confusion,
     confusion_metrics,
+    huber_error,
     masked_mean,
     regression_loss,
+    weighted_ce,
     weighted_ce_loss,
 )
 from model.network import DistanceUNet, ResBlock, UNetConfig
@@ -340,6 +343,35 @@ def test_cells_outside_the_mask_change_nothing_and_get_no_gradient():
     wild[outside] = 1e4 * torch.randn(int(outside.sum()))
     other_bins = torch.where(mask.unsqueeze(1).expand_as(bins), bins, (bins + 1) % 4)
     assert torch.equal(weighted_ce_loss(wild, other_bins, mask, weights), loss.detach())
+
+
+def test_losses_on_the_masked_cells_equal_the_whole_map_computation():
+    """The losses gather B_exp's cells (MaskedCells) instead of computing every cell: the
+    same value and gradient as the whole-map error under masked_mean, with pair weights, a
+    target without any masked cell of positive weight, and for the regression loss."""
+    g = torch.Generator().manual_seed(3)
+    logits = torch.randn(3, 6, 5, 12, 16, generator=g, requires_grad=True)
+    bins = torch.randint(0, 5, (3, 6, 12, 16), generator=g)
+    mask = torch.rand(3, 12, 16, generator=g) < 0.25
+    pair = torch.rand(3, 6, generator=g)
+    pair[:, 4] = 0.0  # target 4 weighs nothing anywhere
+    w = bin_weights(5)
+    for pw in (None, pair):
+        whole = masked_mean(weighted_ce(logits, bins, w), mask, pw)
+        cells = weighted_ce_loss(logits, bins, mask, w, pw)
+        assert float(cells) == pytest.approx(float(whole), rel=1e-6)
+        g_whole, = torch.autograd.grad(whole, logits)
+        g_cells, = torch.autograd.grad(cells, logits)
+        torch.testing.assert_close(g_cells, g_whole, rtol=1e-5, atol=1e-8)
+    c = MaskedCells(mask)
+    assert c.take(bins).shape == (int(mask.sum()), 6) and c.take(logits).shape == (int(mask.sum()), 6, 5)
+    b, r, col = mask.nonzero(as_tuple=True)
+    assert torch.equal(c.take(bins)[7], bins[b[7], :, r[7], col[7]])
+    pred = torch.rand(3, 6, 12, 16, generator=g, requires_grad=True) * 10
+    dist = torch.rand(3, 6, 12, 16, generator=g) * 14
+    dist[0, 1, :3] = math.inf
+    whole = masked_mean(huber_error(pred, dist, 12.0), mask, pair)
+    assert float(regression_loss(pred, dist, mask, 12.0, pair_weight=pair)) == pytest.approx(float(whole), rel=1e-6)
 
 
 def test_empty_mask_gives_zero_loss_not_nan():

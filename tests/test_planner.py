@@ -128,6 +128,25 @@ def test_frontier_and_b_exp_match_brute_force(seed):
         np.testing.assert_array_equal(near_frontier_mask(explored, obstacle, radius_m, 0.05), want)
 
 
+@pytest.mark.parametrize("edge_is_unexplored", [False, True])
+def test_b_exp_on_a_mostly_unexplored_map_equals_the_whole_map_computation(edge_is_unexplored):
+    """B_exp is computed on the explored cells' box only: the same cells as on the whole
+    map, for a blob inside the map and one that runs off its edges."""
+    rng = np.random.default_rng(4)
+    h, w = 200, 300
+    for centre in ((100, 150), (195, 296), (3, 2)):
+        explored = np.zeros((h, w), bool)
+        explored[max(centre[0] - 30, 0):centre[0] + 30, max(centre[1] - 40, 0):centre[1] + 40] = True
+        explored &= rng.random((h, w)) < 0.97
+        obstacle = rng.random((h, w)) < 0.05
+        front = frontier_mask(explored, obstacle, edge_is_unexplored)
+        dist = cv2.distanceTransform((~front).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        want = dist <= 20 + 1e-3
+        got = near_frontier_mask(explored, obstacle, 1.0, 0.05, edge_is_unexplored)
+        assert want.any() and not want.all()
+        np.testing.assert_array_equal(got, want)
+
+
 def test_b_exp_empty_without_frontier():
     assert not near_frontier_mask(np.zeros((20, 20), bool), np.zeros((20, 20), bool)).any()
     # a fully explored map has no frontier either (the map edge counts as explored)

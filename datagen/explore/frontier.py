@@ -5,11 +5,14 @@ cell (of any kind) whose centre lies within 1 m (datagen.spec's frontier radius;
 cell centres) of a frontier cell centre; the training loss and the strategies' goal choice
 live there.
 
-Both are whole-map image operations (cv2), a fraction of a millisecond at 240 x 240 and a
-few at 480 x 480, so callers recompute them every step instead of tracking changes.
+Both are image operations (cv2), a fraction of a millisecond at 240 x 240, so callers
+recompute them every step instead of tracking changes; B_exp works on the explored cells'
+box only, so a large global map that is mostly unexplored costs no more.
 """
 
 from __future__ import annotations
+
+import math
 
 import cv2
 import numpy as np
@@ -54,10 +57,25 @@ def near_frontier_mask(
         raise ValueError(f"radius_m must be >= 0, got {radius_m}")
     if cell_size_m <= 0:
         raise ValueError(f"cell_size_m must be > 0, got {cell_size_m}")
-    front = frontier_mask(explored, obstacle, edge_is_unexplored)
+    explored = np.asarray(explored, dtype=bool)
+    obstacle = np.asarray(obstacle, dtype=bool)
+    out = np.zeros(explored.shape, dtype=bool)
+    rows, cols = np.flatnonzero(explored.any(axis=1)), np.flatnonzero(explored.any(axis=0))
+    if not len(rows):
+        return out
+    # Frontier cells are explored, so B_exp lies within the radius of the explored cells'
+    # box: the work is done on that box plus a margin (a global map is mostly unexplored),
+    # with the same result as on the whole map. Every explored cell lies at least the
+    # margin inside the crop unless the crop stops at the map's own edge, so the crop's
+    # edge plays a part (edge_is_unexplored) only where it is the map's.
+    pad = int(math.ceil(radius_m / cell_size_m)) + 2
+    h, w = explored.shape
+    r0, r1, c0, c1 = max(rows[0] - pad, 0), min(rows[-1] + pad + 1, h), max(cols[0] - pad, 0), min(cols[-1] + pad + 1, w)
+    front = frontier_mask(explored[r0:r1, c0:c1], obstacle[r0:r1, c0:c1], edge_is_unexplored)
     if not front.any():
-        return np.zeros_like(front)
+        return out
     # distanceTransform measures from each non-zero pixel to the nearest zero pixel, so the
     # frontier must be the zeros.
     dist_cells = cv2.distanceTransform((~front).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    return dist_cells <= radius_m / cell_size_m + _RADIUS_TOLERANCE_CELLS
+    out[r0:r1, c0:c1] = dist_cells <= radius_m / cell_size_m + _RADIUS_TOLERANCE_CELLS
+    return out

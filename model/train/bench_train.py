@@ -4,6 +4,11 @@ when there is one); the plain UNet and, for width 16, the one with context block
 
     distnav bench train [--store data/datasets/default] [--steps 6] [--batch 8] [--compile]    # = python -m model.train.bench_train
 
+Every setting trains with the training module's loss, on B_exp's cells alone, with masks of
+B_exp's share in real data (B_EXP_FRACTION); the naive loop (fp32, NCHW, the cross-entropy
+of every cell then masked) and bf16 channels_last with that whole-map loss are timed too,
+and the ratio `w16_bf16_channels_last_over_fp32_nchw` is against the naive loop.
+
 `--compile` adds width 16, bf16, channels_last with torch.compile (the training module's
 `compile` option) and its compile seconds; width 16's bf16 channels_last (and compiled)
 figures are also given as ratios to the naive fp32 NCHW loop of the same width.
@@ -28,18 +33,37 @@ import torch
 
 from datagen.spec import SPEC
 from datagen.stage_cli import save_results, stage_parser
-from model.losses import bin_weights, bins_from_distance, weighted_ce_loss
+from model.losses import bin_weights, bins_from_distance, masked_mean, weighted_ce, weighted_ce_loss
 from model.network import DistanceUNet, UNetConfig
 
 CONTEXT = (2, 4, 8)  # model/configs/context.yaml
+# B_exp's share of a sample's cells: 0.285 in the mp3d world's data (300 samples of train
+# houses 0-5, `distnav inspect`); the benchmark's masks are rings of that share.
+B_EXP_FRACTION = 0.285
+
+
+def ring_masks(batch: int, size: int, fraction: float, generator: torch.Generator) -> torch.Tensor:
+    """(batch, size, size) bool: per sample a ring around a random centre covering about
+    `fraction` of the cells (the frontier's band around an explored region)."""
+    yy, xx = torch.meshgrid(torch.arange(size, dtype=torch.float32), torch.arange(size, dtype=torch.float32), indexing="ij")
+    out = torch.zeros(batch, size, size, dtype=torch.bool)
+    radius = 0.3 * size
+    half = fraction * size * size / (4 * torch.pi * radius)
+    for b in range(batch):
+        cy, cx = (0.35 + 0.3 * torch.rand(2, generator=generator)) * size
+        out[b] = ((torch.hypot(yy - cy, xx - cx) - radius).abs() < half)
+    return out
 
 
 def train_speed(device: str, precision: str, channels_last: bool, width: int, batch: int, steps: int,
-                context: tuple[int, ...] = (), compiled: bool = False, timings: dict | None = None) -> float:
+                context: tuple[int, ...] = (), compiled: bool = False, timings: dict | None = None,
+                whole_map_loss: bool = False) -> float:
     """Samples/s of `steps` Adam steps after a first one (the warm-up; with `compiled`, the
     network's forward and backward compiled by torch.compile's inductor, as the training
     module's `compile` option does: the first step's seconds, the compilation, go to
-    timings["first_step_s"])."""
+    timings["first_step_s"]). The loss is the training module's, on B_exp's cells alone
+    (model.losses.MaskedCells), or with `whole_map_loss` the naive form: the cross-entropy
+    of every cell, then the masked mean."""
     torch.manual_seed(0)
     net = DistanceUNet(UNetConfig(width=width, context_dilations=context)).to(device)
     fmt = torch.channels_last if channels_last else torch.contiguous_format
@@ -50,7 +74,7 @@ def train_speed(device: str, precision: str, channels_last: bool, width: int, ba
     g = torch.Generator().manual_seed(0)
     x = (torch.rand(batch, 17, 240, 240, generator=g) < 0.1).float().to(device).contiguous(memory_format=fmt)
     dist = (torch.rand(batch, 6, 240, 240, generator=g) * 12).to(device)
-    mask = torch.ones(batch, 240, 240, dtype=torch.bool, device=device)
+    mask = ring_masks(batch, 240, B_EXP_FRACTION, g).to(device)
     bins = bins_from_distance(dist, SPEC.default_partition_m)
     w = bin_weights(5, device)
     dtype = {"fp32": None, "bf16": torch.bfloat16, "fp16": torch.float16}[precision]
@@ -61,7 +85,10 @@ def train_speed(device: str, precision: str, channels_last: bool, width: int, ba
         t0 = time.perf_counter()
         with torch.autocast(device_type=device, dtype=dtype, enabled=dtype is not None):
             out = net.split_targets(net(x))
-            loss = weighted_ce_loss(out, bins, mask, w)
+            if whole_map_loss:
+                loss = masked_mean(weighted_ce(out, bins, w), mask)
+            else:
+                loss = weighted_ce_loss(out, bins, mask, w)
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -160,7 +187,11 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
                 for cl in (False, True):
                     key = f"{dev}_w{width}_{prec}_{'channels_last' if cl else 'nchw'}_samples_per_s"
                     res[key] = round(train_speed(dev, prec, cl, width, args.batch, args.steps), 2)
-        naive = res[f"{dev}_w16_fp32_nchw_samples_per_s"]
+        # the naive loop: fp32, NCHW, the cross-entropy of every cell then masked
+        res[f"{dev}_w16_fp32_nchw_whole_map_loss_samples_per_s"] = naive = round(
+            train_speed(dev, "fp32", False, 16, args.batch, args.steps, whole_map_loss=True), 2)
+        res[f"{dev}_w16_bf16_channels_last_whole_map_loss_samples_per_s"] = round(
+            train_speed(dev, "bf16", True, 16, args.batch, args.steps, whole_map_loss=True), 2)
         res[f"{dev}_w16_bf16_channels_last_over_fp32_nchw"] = round(res[f"{dev}_w16_bf16_channels_last_samples_per_s"] / naive, 2)
         if args.compile:
             first: dict = {}

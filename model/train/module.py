@@ -21,12 +21,12 @@ from datagen.world.bins import DEFAULT_PARTITION_M, validate_partition
 from datagen.world.categories import TARGET_CATEGORIES
 from model.export import ExportConfig, load_export, save_export
 from model.losses import (
+    MaskedCells,
     bin_weights,
     bins_from_distance,
     confusion,
     confusion_metrics,
     huber_error,
-    masked_mean,
     target_seen,
     weighted_ce,
 )
@@ -217,13 +217,16 @@ class DistanceModel(L.LightningModule):
         seen = target_seen(batch["map"], out.shape[1])
         hp = self.hparams
         weight = None if hp.seen_target_weight == 1 else torch.where(seen, float(hp.seen_target_weight), 1.0)
+        # the loss on B_exp's cells alone, gathered once (MaskedCells: the same value as the
+        # whole-map error under masked_mean, for a fraction of the work)
+        cells = MaskedCells(mask)
         if hp.regression:
-            err = huber_error(out, dist, hp.max_distance_m)
+            err = huber_error(cells.take(out), cells.take(dist), hp.max_distance_m)
             pred_bins = bins_from_distance(out.detach().float().clamp_min(0), self.metric_partition)
         else:
-            err = weighted_ce(out, bins_from_distance(dist, self.partition), self.weights)
+            err = weighted_ce(cells.take(out), cells.take(bins_from_distance(dist, self.partition)), self.weights)
             pred_bins = out.detach().argmax(2)
-        loss = masked_mean(err, mask, weight)  # the per-cell error once, for both losses
+        loss = cells.mean(err, weight)  # the per-cell error once, for both losses
         if not torch.isfinite(loss):
             raise FloatingPointError(
                 f"non-finite {stage} loss ({loss.item()}) at global step {self.global_step}, batch {batch_idx}: "
@@ -232,7 +235,7 @@ class DistanceModel(L.LightningModule):
         self.log(f"{stage}_loss", loss, prog_bar=True, on_step=stage == "train", on_epoch=True, batch_size=len(dist), sync_dist=stage != "train")
         if stage != "train":
             # the loss on what the navigator asks (targets not on the map), whatever the weight
-            self.log(f"{stage}_loss_unseen", masked_mean(err.detach(), mask, (~seen).float()), on_epoch=True, batch_size=len(dist), sync_dist=True)
+            self.log(f"{stage}_loss_unseen", cells.mean(err.detach(), (~seen).float()), on_epoch=True, batch_size=len(dist), sync_dist=True)
             true_bins = bins_from_distance(dist, self.metric_partition)
             nbm = len(self.metric_partition)
             conf = torch.stack([confusion(pred_bins, true_bins, mask, nbm),

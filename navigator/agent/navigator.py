@@ -49,6 +49,7 @@ from datagen.explore.exploration import ExplorationObs, FrontierExp, RandomExp, 
 from datagen.explore.frontier import near_frontier_mask
 from datagen.explore.mapper import EXPLORED, OBSTACLE, SemanticMapper
 from datagen.explore.planner import FMMPlanner
+from datagen.explore.planner_state import mask_bbox
 from datagen.spec import MOVE_FORWARD, STOP, TURN_LEFT
 from datagen.world.camera import Pose
 from datagen.world.categories import NUM_SEMANTIC, TARGET_CATEGORIES, target_index
@@ -244,29 +245,49 @@ class Navigator:
         n = self.config.mapper.local_size_cells
         return self._value[r0 : r0 + n, c0 : c0 + n]
 
+    def work_box(self, pad_cells: int = 0) -> tuple[slice, slice] | None:
+        """The global map's box of explored cells grown by pad_cells (clipped to the map),
+        as slices; None before anything is explored. Every mapped cell is explored (a
+        frame's points all count as explored), so whole-map masks are computed on this
+        box alone: the same result, at the cost of the explored area, not of the map."""
+        box = mask_bbox(self.mapper.global_map[EXPLORED])
+        if box is None:
+            return None
+        h, w = self.checked.shape
+        return (slice(max(box[0] - pad_cells, 0), min(box[1] + pad_cells + 1, h)),
+                slice(max(box[2] - pad_cells, 0), min(box[3] + pad_cells + 1, w)))
+
     def target_mask(self) -> np.ndarray:
         """The trusted goal-category cells (see NavigatorConfig), minus unreachable ones."""
-        m = self.mapper.global_map[self.goal_channel] & ~self.ignored
+        out = np.zeros(self.checked.shape, bool)
+        sl = self.work_box()
+        if sl is None:
+            return out
+        m = self.mapper.global_map[self.goal_channel][sl] & ~self.ignored[sl]
         if not m.any():
-            return m
-        # the votes are read on the mapped cells only (a few hundred of the 480 x 480)
+            return out
+        # the votes are read on the mapped cells only (a few hundred of the map's)
         k = self.goal_channel - 2
-        m[m] = self.trusted(self.votes[k][m], self.band_votes[m])
+        m[m] = self.trusted(self.votes[k][sl][m], self.band_votes[sl][m])
         if self.config.target_plurality and m.any():
-            m[m] = plurality(self.votes[:, m], k)
-        return big_pieces(m, self.config.min_target_cells)
+            m[m] = plurality(self.votes[:, sl[0], sl[1]][:, m], k)
+        out[sl] = big_pieces(m, self.config.min_target_cells)
+        return out
 
     def sighting_mask(self) -> np.ndarray:
         """Goal-category cells to verify (see NavigatorConfig.verify_sightings)."""
         cfg = self.config
-        if not cfg.verify_sightings:
-            return np.zeros(self.checked.shape, bool)
-        m = self.mapper.global_map[self.goal_channel] & ~self.ignored & ~self.checked
+        out = np.zeros(self.checked.shape, bool)
+        sl = self.work_box()
+        if not cfg.verify_sightings or sl is None:
+            return out
+        m = self.mapper.global_map[self.goal_channel][sl] & ~self.ignored[sl] & ~self.checked[sl]
         if not m.any():  # the goal category not labelled yet: most steps
-            return m
-        v, band = self.votes[self.goal_channel - 2][m], self.band_votes[m]
+            return out
+        v, band = self.votes[self.goal_channel - 2][sl][m], self.band_votes[sl][m]
         m[m] = (v >= 1) & (band <= v.astype(np.int32) + cfg.verify_max_misses) & ~self.trusted(v, band)
-        return big_pieces(m, cfg.min_target_cells)
+        out[sl] = big_pieces(m, cfg.min_target_cells)
+        return out
 
     def goal_region(self, target: np.ndarray) -> np.ndarray:
         """`target` plus the low obstacle cells joined to it within support_reach_m (what
@@ -370,25 +391,36 @@ class Navigator:
 
     def _choose_goal(self, obstacle: np.ndarray, explored: np.ndarray, rc, hd: float) -> None:
         cfg = self.config
-        b_exp = near_frontier_mask(explored, obstacle, cfg.frontier_radius_m, cfg.planner.cell_size_m)
-        cand = b_exp & ~obstacle & ~self.done
+        # B_exp lies within the frontier radius of the explored cells: the choice is made on
+        # that box (work_box), cell for cell the same as on the whole map
+        sl = self.work_box(int(math.ceil(cfg.frontier_radius_m / cfg.planner.cell_size_m)) + 2)
+        if sl is None:
+            self.goal_rc = None
+            return
+        r0, c0 = sl[0].start, sl[1].start
+        b_exp = near_frontier_mask(explored[sl], obstacle[sl], cfg.frontier_radius_m, cfg.planner.cell_size_m)
+        cand = b_exp & ~obstacle[sl] & ~self.done[sl]
         if not cand.any():
             self.goal_rc = None
             return
-        reach = self.planner.distance_from_agent(obstacle, explored, rc)
+        reach_map = self.planner.distance_from_agent(obstacle, explored, rc)
+        reach = reach_map[sl]
         near = cfg.planner.stop_radius_m + cfg.planner.cell_size_m
-        if self.goal_rc is not None and reach[self.goal_rc] <= near:  # reached: rule it out
+        if self.goal_rc is not None and reach_map[self.goal_rc] <= near:  # reached: rule it out
             self._done(self.goal_rc)
-            cand &= ~self.done
+            cand &= ~self.done[sl]
         # a goal already inside the stop radius would be "reached" at once
         cand &= reach > near
         strategy = "cf" if cfg.strategy == "oracle" else cfg.strategy
+        prev = None if self.goal_rc is None else (self.goal_rc[0] - r0, self.goal_rc[1] - c0)
+        if prev is not None and not (0 <= prev[0] < cand.shape[0] and 0 <= prev[1] < cand.shape[1]):
+            prev = None  # outside the box: no candidate
         choice = select_goal(
-            strategy, self._value, self._far, cand, reach, agent_rc=rc, heading_deg=hd, door_prob=self.door_prob,
-            sector_deg=cfg.door_sector_deg, door_threshold=cfg.door_threshold, previous_rc=self.goal_rc,
+            strategy, self._value[sl], self._far[sl], cand, reach, agent_rc=(rc[0] - r0, rc[1] - c0), heading_deg=hd,
+            door_prob=self.door_prob, sector_deg=cfg.door_sector_deg, door_threshold=cfg.door_threshold, previous_rc=prev,
             keep_margin_m=cfg.goal_keep_margin_m, tie_m=cfg.goal_tie_m,
         )
-        new = None if choice is None else choice.rc
+        new = None if choice is None else (choice.rc[0] + r0, choice.rc[1] + c0)
         if new != self.goal_rc:
             self.planner.reset_goal()
         self.goal_rc = new
