@@ -7,7 +7,8 @@ when there is one); the plain UNet and, for width 16, the one with context block
 Every setting trains with the training module's loss, on B_exp's cells alone, with masks of
 B_exp's share in real data (B_EXP_FRACTION); the naive loop (fp32, NCHW, the cross-entropy
 of every cell then masked) and bf16 channels_last with that whole-map loss are timed too,
-and the ratio `w16_bf16_channels_last_over_fp32_nchw` is against the naive loop.
+and the ratio `w16_bf16_channels_last_over_fp32_nchw` is the best of `--repeats` alternating
+runs of each against the naive loop.
 
 `--compile` adds width 16, bf16, channels_last with torch.compile (the training module's
 `compile` option) and its compile seconds; width 16's bf16 channels_last (and compiled)
@@ -174,7 +175,8 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     ap.add_argument("--store", type=str, default="data/datasets/default", help="a store for the data-pipeline figure (skipped if absent)")
     ap.add_argument("--steps", type=int, default=6, help="timed optimizer steps per setting (after one warm-up step)")
     ap.add_argument("--batch", type=int, default=8, help="samples per step")
-    ap.add_argument("--repeats", type=int, default=3, help="alternating data-pipeline runs with and without the integrity checks")
+    ap.add_argument("--repeats", type=int, default=3,
+                    help="alternating runs: the naive and the trained loop (the ratio), and the data pipeline with and without the integrity checks")
     ap.add_argument("--compile", action="store_true",
                     help="also width 16, bf16, channels_last with torch.compile (inductor; 45-70 s to compile on 2 cores, cold)")
     ap.add_argument("--out", type=str, default="data/bench/train", help="folder of results.json and config.yaml")
@@ -187,12 +189,19 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
                 for cl in (False, True):
                     key = f"{dev}_w{width}_{prec}_{'channels_last' if cl else 'nchw'}_samples_per_s"
                     res[key] = round(train_speed(dev, prec, cl, width, args.batch, args.steps), 2)
-        # the naive loop: fp32, NCHW, the cross-entropy of every cell then masked
-        res[f"{dev}_w16_fp32_nchw_whole_map_loss_samples_per_s"] = naive = round(
-            train_speed(dev, "fp32", False, 16, args.batch, args.steps, whole_map_loss=True), 2)
-        res[f"{dev}_w16_bf16_channels_last_whole_map_loss_samples_per_s"] = round(
-            train_speed(dev, "bf16", True, 16, args.batch, args.steps, whole_map_loss=True), 2)
-        res[f"{dev}_w16_bf16_channels_last_over_fp32_nchw"] = round(res[f"{dev}_w16_bf16_channels_last_samples_per_s"] / naive, 2)
+        # The ratio: the naive loop (fp32, NCHW, the cross-entropy of every cell then masked)
+        # against the training module's (bf16, channels_last, the loss on B_exp's cells),
+        # and bf16 channels_last with the whole-map loss, timed alternately `--repeats`
+        # times, best of each (single runs of a few steps vary by 10-40 % in one process)
+        best = {"naive": 0.0, "trained": 0.0, "whole": 0.0}
+        for _ in range(max(1, args.repeats)):
+            for name, (prec, cl, whole) in (("naive", ("fp32", False, True)), ("trained", ("bf16", True, False)),
+                                            ("whole", ("bf16", True, True))):
+                best[name] = max(best[name], train_speed(dev, prec, cl, 16, args.batch, args.steps, whole_map_loss=whole))
+        naive = res[f"{dev}_w16_fp32_nchw_whole_map_loss_samples_per_s"] = round(best["naive"], 2)
+        res[f"{dev}_w16_bf16_channels_last_best_samples_per_s"] = round(best["trained"], 2)
+        res[f"{dev}_w16_bf16_channels_last_whole_map_loss_samples_per_s"] = round(best["whole"], 2)
+        res[f"{dev}_w16_bf16_channels_last_over_fp32_nchw"] = round(best["trained"] / naive, 2)
         if args.compile:
             first: dict = {}
             res[f"{dev}_w16_bf16_channels_last_compiled_samples_per_s"] = rate = round(
