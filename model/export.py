@@ -101,6 +101,8 @@ class ExportConfig:
         d = asdict(self)
         if not d["network"]["context_dilations"]:  # a plain UNet: the config.json older readers know
             del d["network"]["context_dilations"]
+        if d["network"]["upsample"] == "bilinear":  # likewise: every export before the option
+            del d["network"]["upsample"]
         d["partition_m"] = None if self.partition_m is None else [("inf" if math.isinf(e) else e) for e in self.partition_m]
         if d["spec"] is None:
             del d["spec"]
@@ -186,6 +188,7 @@ class _Reader:
             self.get(k, "an integer", _is_int, section="network")
         ok = lambda v: isinstance(v, list) and all(_is_int(x) for x in v)  # noqa: E731
         self.get("context_dilations", "a list of integers", ok, [], section="network")
+        self.get("upsample", "a string", lambda v: isinstance(v, str), "bilinear", section="network")
         try:
             return UNetConfig(**net)
         except ValueError as e:

@@ -30,6 +30,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+UPSAMPLE_MODES = ("bilinear", "nearest")
+
 
 @dataclass(frozen=True)
 class UNetConfig:
@@ -41,6 +43,12 @@ class UNetConfig:
     # (`distnav bench train`).
     width: int = 16
     context_dilations: tuple[int, ...] = ()  # residual dilated blocks at 1/8, e.g. (2, 4, 8)
+    # How each up level enlarges its input to the skip's size before the concatenation and
+    # the ResBlock's 3 x 3 convolutions: "bilinear" (every export before the option) or
+    # "nearest" (the resize-convolution: the convolutions that follow learn the
+    # interpolation). Nearest trains 8 % faster on a CPU, whose bilinear backward is slow
+    # (reports/2026-12-17-mp3d-data-and-speed.md).
+    upsample: str = "bilinear"
 
     def __post_init__(self) -> None:
         dil = self.context_dilations
@@ -53,6 +61,8 @@ class UNetConfig:
             raise ValueError(f"num_bins must be 0 (regression) or >= 2, got {self.num_bins}")
         if self.width < 1:
             raise ValueError(f"width must be >= 1, got {self.width}")
+        if self.upsample not in UPSAMPLE_MODES:
+            raise ValueError(f"upsample must be one of {UPSAMPLE_MODES}, got {self.upsample!r}")
 
     @property
     def out_channels(self) -> int:
@@ -119,10 +129,13 @@ class DistanceUNet(nn.Module):
         self.up1 = ResBlock(2 * w + w, w)  # full size, with the stem's
         self.head = nn.Conv2d(w, cfg.out_channels, 1)
 
-    @staticmethod
-    def _up(x: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
+    def _up(self, x: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
         # to the skip's exact size, so odd map sizes work too
-        return torch.cat([F.interpolate(x, size=like.shape[-2:], mode="bilinear", align_corners=False), like], 1)
+        if self.config.upsample == "nearest":
+            up = F.interpolate(x, size=like.shape[-2:], mode="nearest")
+        else:
+            up = F.interpolate(x, size=like.shape[-2:], mode="bilinear", align_corners=False)
+        return torch.cat([up, like], 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         s0 = self.stem(x)

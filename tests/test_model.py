@@ -252,9 +252,41 @@ def test_an_export_with_context_blocks_round_trips_and_an_older_config_is_the_pl
     assert load_export(plain)[1].network.context_dilations == ()
 
 
+def test_nearest_upsampling_is_recorded_and_older_exports_are_bilinear(tmp_path):
+    """UNetConfig.upsample: "nearest" repeats each coarse cell over the 2 x 2 it covers
+    before the skip is concatenated; it round-trips through an export, and a config.json
+    without the field (every export before it) is the bilinear network."""
+    cfg = UNetConfig(width=4, upsample="nearest")
+    net = random_net(cfg, seed=6)
+    x = torch.rand(2, 8, 6, 6)
+    up = net._up(x[:, :, :3, :3], x)
+    torch.testing.assert_close(up[:, :8], x[:, :, :3, :3].repeat_interleave(2, 2).repeat_interleave(2, 3))
+    assert torch.equal(up[:, 8:], x)
+    folder = save_export(net, tmp_path / "n", ExportConfig(network=cfg, partition_m=DEFAULT_PARTITION_M))
+    assert json.loads((folder / "config.json").read_text())["network"]["upsample"] == "nearest"
+    loaded, ecfg = load_export(folder)
+    assert ecfg.network == cfg
+    maps = torch.rand(1, 17, 48, 48)
+    with torch.no_grad():
+        assert torch.equal(net(maps), loaded(maps))
+        bilinear = DistanceUNet(UNetConfig(width=4))
+        bilinear.load_state_dict(net.state_dict())
+        assert not torch.equal(bilinear.eval()(maps), loaded(maps))  # the same weights, another network
+    # a bilinear export writes no upsample field (the config.json of every earlier distnav)
+    plain = save_export(random_net(UNetConfig(width=4)), tmp_path / "b",
+                        ExportConfig(network=UNetConfig(width=4), partition_m=DEFAULT_PARTITION_M))
+    assert "upsample" not in json.loads((plain / "config.json").read_text())["network"]
+    assert load_export(plain)[1].network.upsample == "bilinear"
+    # the field is part of what the weights mean: a config.json edited to drop it is refused
+    edit_config(folder, lambda d: d["network"].pop("upsample"))
+    with pytest.raises(ValueError, match="not the config the weights"):
+        load_export(folder)
+
+
 @pytest.mark.parametrize(
     "kwargs", [{"num_bins": 1}, {"num_bins": -1}, {"width": 0}, {"in_channels": 0}, {"num_targets": 0},
-               {"context_dilations": (2, 0)}, {"context_dilations": (2.5,)}, {"context_dilations": (True,)}]
+               {"context_dilations": (2, 0)}, {"context_dilations": (2.5,)}, {"context_dilations": (True,)},
+               {"upsample": "cubic"}]
 )
 def test_bad_unet_config_raises(kwargs):
     with pytest.raises(ValueError, match=next(iter(kwargs))):

@@ -68,3 +68,14 @@ def test_compile_keeps_the_weight_names_and_compiles_lazily_with_inductor():
 def test_bad_compile_options_are_refused(compile_, backend):
     with pytest.raises(ValueError, match="compile"):
         DistanceModel(width=4, compile=compile_, compile_backend=backend)
+
+
+def test_nearest_upsampling_trains_and_is_what_the_module_builds():
+    """`upsample: nearest` (model/network.py): the module builds that network, trains a
+    step on it, and another value is refused by name."""
+    model = DistanceModel(width=4, upsample="nearest", log_images=False)
+    assert model.net.config.upsample == "nearest" and DistanceModel(width=4).net.config.upsample == "bilinear"
+    loss, grads = loss_and_grads(model, tiny_batch(3))
+    assert loss > 0 and all(torch.isfinite(g).all() for g in grads.values())
+    with pytest.raises(ValueError, match="upsample must be one of"):
+        DistanceModel(width=4, upsample="cubic")

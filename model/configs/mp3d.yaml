@@ -1,7 +1,9 @@
 # The model of the Matterport3D-scale world (issue 20): trained from scratch on the mp3d
 # store (datagen/configs/mp3d.yaml, 300,000 samples of 4,000 mp3d train houses), with the
 # shipped export's network (width 16 and three context blocks at 1/8, dilations 2, 4, 8:
-# a 309-cell field, model/network.py), since the larger houses ask for the wider view.
+# a 309-cell field, model/network.py), since the larger houses ask for the wider view,
+# with nearest upsampling (13 % faster on this CPU than bilinear;
+# reports/2026-12-17-mp3d-data-and-speed.md).
 # 30,000 steps of batch 8 (240,000 samples, 0.9 of an epoch of the 270,000 training
 # samples; 10 % of the houses are held out for validation), a warm-up of 200 steps and a
 # cosine from 1e-3 down to 5 %. On this 2-core CPU it runs for hours: it checkpoints every
@@ -35,6 +37,7 @@ trainer:
 model:
   width: 16
   context_dilations: [2, 4, 8]
+  upsample: nearest
   regression: false
   lr: 1.0e-3
   lr_schedule: cosine

@@ -58,7 +58,7 @@ def ring_masks(batch: int, size: int, fraction: float, generator: torch.Generato
 
 def train_speed(device: str, precision: str, channels_last: bool, width: int, batch: int, steps: int,
                 context: tuple[int, ...] = (), compiled: bool = False, timings: dict | None = None,
-                whole_map_loss: bool = False) -> float:
+                whole_map_loss: bool = False, upsample: str = "bilinear") -> float:
     """Samples/s of `steps` Adam steps after a first one (the warm-up; with `compiled`, the
     network's forward and backward compiled by torch.compile's inductor, as the training
     module's `compile` option does: the first step's seconds, the compilation, go to
@@ -66,7 +66,7 @@ def train_speed(device: str, precision: str, channels_last: bool, width: int, ba
     (model.losses.MaskedCells), or with `whole_map_loss` the naive form: the cross-entropy
     of every cell, then the masked mean."""
     torch.manual_seed(0)
-    net = DistanceUNet(UNetConfig(width=width, context_dilations=context)).to(device)
+    net = DistanceUNet(UNetConfig(width=width, context_dilations=context, upsample=upsample)).to(device)
     fmt = torch.channels_last if channels_last else torch.contiguous_format
     net = net.to(memory_format=fmt)
     if compiled:
@@ -193,15 +193,20 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
         # against the training module's (bf16, channels_last, the loss on B_exp's cells),
         # and bf16 channels_last with the whole-map loss, timed alternately `--repeats`
         # times, best of each (single runs of a few steps vary by 10-40 % in one process)
-        best = {"naive": 0.0, "trained": 0.0, "whole": 0.0}
+        best = {"naive": 0.0, "trained": 0.0, "whole": 0.0, "nearest": 0.0, "naive_nearest": 0.0}
         for _ in range(max(1, args.repeats)):
-            for name, (prec, cl, whole) in (("naive", ("fp32", False, True)), ("trained", ("bf16", True, False)),
-                                            ("whole", ("bf16", True, True))):
-                best[name] = max(best[name], train_speed(dev, prec, cl, 16, args.batch, args.steps, whole_map_loss=whole))
+            for name, (prec, cl, whole, up) in (("naive", ("fp32", False, True, "bilinear")), ("trained", ("bf16", True, False, "bilinear")),
+                                                ("whole", ("bf16", True, True, "bilinear")), ("nearest", ("bf16", True, False, "nearest")),
+                                                ("naive_nearest", ("fp32", False, True, "nearest"))):
+                best[name] = max(best[name], train_speed(dev, prec, cl, 16, args.batch, args.steps, whole_map_loss=whole, upsample=up))
         naive = res[f"{dev}_w16_fp32_nchw_whole_map_loss_samples_per_s"] = round(best["naive"], 2)
         res[f"{dev}_w16_bf16_channels_last_best_samples_per_s"] = round(best["trained"], 2)
         res[f"{dev}_w16_bf16_channels_last_whole_map_loss_samples_per_s"] = round(best["whole"], 2)
         res[f"{dev}_w16_bf16_channels_last_over_fp32_nchw"] = round(best["trained"] / naive, 2)
+        # the same with nearest upsampling (UNetConfig.upsample), against its own naive loop
+        res[f"{dev}_w16_nearest_bf16_channels_last_samples_per_s"] = round(best["nearest"], 2)
+        res[f"{dev}_w16_nearest_fp32_nchw_whole_map_loss_samples_per_s"] = round(best["naive_nearest"], 2)
+        res[f"{dev}_w16_nearest_bf16_channels_last_over_fp32_nchw"] = round(best["nearest"] / best["naive_nearest"], 2)
         if args.compile:
             first: dict = {}
             res[f"{dev}_w16_bf16_channels_last_compiled_samples_per_s"] = rate = round(

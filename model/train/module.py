@@ -157,6 +157,7 @@ class DistanceModel(L.LightningModule):
         frontier_radius_m: float = SPEC.map.frontier_radius_m,
         log_images: bool = True,
         context_dilations: list[int] = [],  # noqa: B006 (CLI literal); see model/network.py
+        upsample: str = "bilinear",  # "bilinear" or "nearest": see model/network.py UNetConfig
         init_from: str | None = None,
         seen_target_weight: float = 1.0,
         compile: bool = False,  # noqa: A002 (the CLI's name); see compile_backend
@@ -178,7 +179,7 @@ class DistanceModel(L.LightningModule):
         if not isinstance(compile, bool) or not isinstance(compile_backend, str) or compile_backend not in COMPILE_BACKENDS:
             raise ValueError(f"compile must be a bool and compile_backend one of {COMPILE_BACKENDS}, got {compile!r}, {compile_backend!r}")
         nb = 0 if regression else len(self.partition)
-        self.net = DistanceUNet(UNetConfig(num_bins=nb, width=width, context_dilations=tuple(context_dilations)))
+        self.net = DistanceUNet(UNetConfig(num_bins=nb, width=width, context_dilations=tuple(context_dilations), upsample=upsample))
         self.new_weights: list[str] = []
         if init_from:
             self.new_weights, theirs = init_weights(self.net, init_from)
