@@ -120,8 +120,12 @@ def test_tvs_stand_on_furniture_or_hang_on_walls(houses):
 def test_plan_config_rejects_contradictions():
     with pytest.raises(ValueError, match="min_rooms"):
         PlanConfig(min_rooms=6, max_rooms=5)
-    with pytest.raises(ValueError, match="24 m"):
-        PlanConfig(max_extent_m=30.0)
+    with pytest.raises(ValueError, match="max_extent_m must be a finite number > 0"):
+        PlanConfig(max_extent_m=0.0)
+    # the house must fit its world's global map: 30 m does not fit the small world's 24 m
+    with pytest.raises(ValueError, match=r"plan.max_extent_m 30.0 m does not fit the 24 m global map \(global_map_cells 480\)"):
+        HouseConfig(plan=PlanConfig(max_extent_m=30.0))
+    assert HouseConfig(plan=PlanConfig(max_extent_m=30.0), global_map_cells=960).plan.max_extent_m == 30.0
     with pytest.raises(ValueError, match="door_height_m"):
         PlanConfig(door_height_m=(2.4, 2.6), wall_height_m=(2.5, 3.0))
     with pytest.raises(ValueError, match="min_targets"):

@@ -14,6 +14,7 @@ import pytest
 from datagen.explore.mapper import MapperConfig, SemanticMapper
 from datagen.world.camera import Pose
 from datagen.world.categories import TARGET_CATEGORIES
+from datagen.world.corridor_block import max_aspect, min_side
 from datagen.world.furnish import FurnishConfig
 from datagen.world.furnish_mp3d import RECIPES, furnish_rooms
 from datagen.world.guillotine import split_rooms
@@ -326,3 +327,56 @@ def test_the_global_map_holds_the_whole_house_from_any_start(houses):
     assert outside_small > 0  # the paper's 24 m map would not do: the test has teeth
     with pytest.raises(ValueError, match="unknown world"):
         global_map_cells("nowhere")
+
+
+def _adjacent_share(plans, a: str, b: str) -> float:
+    """Of the rooms of type a, the share with an opening onto a room of type b."""
+    n = hit = 0
+    for p in plans:
+        nb = _neighbours(p)
+        for i, r in enumerate(p.rooms):
+            if r.room_type == a:
+                n += 1
+                hit += b in nb[i]
+    return hit / max(n, 1)
+
+
+def test_the_unzoned_world_deals_room_types_at_random(plans):
+    """mp3d_unzoned: the mp3d programmes and outlines with the room types dealt to the rooms
+    at random (OutlineConfig.shuffle_room_types): every room still fits its type, no suite
+    is left, and the zoned adjacencies fall to chance."""
+    cfg = world_config("mp3d_unzoned")
+    assert cfg.outline.shuffle_room_types == 1.0 and cfg.plan == MP3D.plan
+    unzoned = [make_zoned_plan(np.random.default_rng(seed), cfg.plan, cfg.outline) for seed in range(40)]
+    for p in unzoned:
+        assert all(r.suite == -1 for r in p.rooms)
+        for r in p.rooms:
+            short, long = sorted((r.width, r.depth))
+            assert short >= min_side(r.room_type) - 1e-9 and long / short <= max_aspect(r.room_type) + 1e-9
+        assert {"living_room", "kitchen", "bedroom", "bathroom"} <= {r.room_type for r in p.rooms}
+    assert _adjacent_share(plans, "dining_room", "kitchen") >= 0.75
+    assert _adjacent_share(unzoned, "dining_room", "kitchen") < 0.4
+    assert _adjacent_share(plans, "living_room", "entryway") > 2 * _adjacent_share(unzoned, "living_room", "entryway")
+    # the option draws nothing when off: mp3d's plans are those of a config without it
+    seed_plan = make_zoned_plan(np.random.default_rng(5), MP3D.plan, MP3D.outline)
+    assert [r.room_type for r in seed_plan.rooms] == [r.room_type for r in plans[5].rooms]
+
+
+def test_the_large_world_has_more_rooms_and_its_map_holds_them():
+    """mp3d_large: 20-32 rooms up to 28 m a side, in a 60 m agent map that holds the whole
+    house from its farthest starts; a world whose house cannot fit its map is refused."""
+    cfg = world_config("mp3d_large")
+    assert cfg.global_map_cells == 1200 and cfg.plan.max_extent_m == 28.0
+    mapper = SemanticMapper(MapperConfig(global_size_cells=cfg.global_map_cells))
+    for i in range(2):
+        scene, td = generate_house_with_topdown(house_seed("test", i), cfg)
+        assert check_house(scene, td, cfg) is None
+        assert 20 <= len(scene.rooms) <= 32 and max(scene.meta["size_m"]) <= 28.0 + 1e-6
+        rc = np.argwhere(td.floor)
+        corners = [td.grid.cell_center_m(r, c) for r, c in rc[[rc[:, 0].argmin(), rc[:, 0].argmax(), rc[:, 1].argmin(), rc[:, 1].argmax()]]]
+        free = np.argwhere(td.traversable)
+        for r, c in free[[free[:, 0].argmin(), free[:, 0].argmax(), free[:, 1].argmin(), free[:, 1].argmax()]]:
+            mapper.reset(Pose(*map(float, td.grid.cell_center_m(r, c)), 0.0))
+            assert all(mapper.in_global_map(Pose(float(x), float(y), 0.0)) for x, y in corners)
+    with pytest.raises(ValueError, match="does not fit the 24 m global map"):
+        HouseConfig(plan=cfg.plan)

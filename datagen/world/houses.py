@@ -74,6 +74,10 @@ class HouseConfig:
             raise ValueError("furnish_tries and plan_tries must be >= 1")
         if not (isinstance(self.global_map_cells, int) and self.global_map_cells >= SPEC.map.local_size_cells):
             raise ValueError(f"global_map_cells must be an int >= the local map's {SPEC.map.local_size_cells}, got {self.global_map_cells!r}")
+        map_m = self.global_map_cells * SPEC.map.cell_size_m
+        if self.plan.max_extent_m > map_m - 1.0:  # the house fits its map (centred on it) with 0.5 m a side
+            raise ValueError(f"plan.max_extent_m {self.plan.max_extent_m} m does not fit the {map_m:g} m global map "
+                             f"(global_map_cells {self.global_map_cells}) with 0.5 m a side")
 
 
 def house_seed(split: str, index: int) -> int:

@@ -8,6 +8,7 @@ passages over the room adjacency graph, plus a few extra openings that make loop
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,7 +32,7 @@ class PlanConfig:
 
     min_rooms: int = 4
     max_rooms: int = 10
-    max_extent_m: float = 20.0  # the house fits the 24 m global map with a margin
+    max_extent_m: float = 20.0  # the house fits the small world's 24 m global map with a margin
     corridor_min_rooms: int = 6  # houses this big get a corridor spine ...
     corridor_probability: float = 0.75  # ... this often
     corridor_width_m: tuple[float, float] = (1.2, 1.6)
@@ -51,8 +52,8 @@ class PlanConfig:
     def __post_init__(self) -> None:
         if not 2 <= self.min_rooms <= self.max_rooms:
             raise ValueError(f"need 2 <= min_rooms <= max_rooms, got {self.min_rooms}, {self.max_rooms}")
-        if not 0 < self.max_extent_m <= 23.0:
-            raise ValueError(f"max_extent_m must be in (0, 23] to fit the 24 m map, got {self.max_extent_m}")
+        if not 0 < self.max_extent_m < math.inf:  # that the house fits its world's map: HouseConfig
+            raise ValueError(f"max_extent_m must be a finite number > 0, got {self.max_extent_m}")
         for name in ("corridor_width_m", "wall_height_m", "door_width_m", "door_height_m", "passage_width_m"):
             lo, hi = getattr(self, name)
             if not 0 < lo <= hi:

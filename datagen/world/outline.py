@@ -53,6 +53,11 @@ class OutlineConfig:
     plan_tries: int = 300  # programmes tried before giving up
     kind_tries: int = 25  # programmes tried with one outline kind before another is drawn
     room_count_draws: int = 1  # the room count is the largest of this many uniform draws (2: larger houses likelier)
+    # Share of plans whose room types are dealt to the rooms at random once the layout is
+    # made (corridors stay; each room keeps its rectangle, a type goes only to a room it
+    # fits, suites are dissolved): the zoning's adjacencies undone, for houses zoned
+    # otherwise than a model trained on the default ones (the `mp3d_unzoned` world).
+    shuffle_room_types: float = 0.0
 
     def __post_init__(self) -> None:
         names = [k for k, _ in self.shape_weights]
@@ -67,7 +72,7 @@ class OutlineConfig:
                 raise ValueError(f"{name} must be an increasing positive range, got {(lo, hi)}")
         if self.min_arm_m <= 0:
             raise ValueError(f"min_arm_m must be > 0, got {self.min_arm_m}")
-        for name in ("end_room_probability", "single_row_probability", "stack_probability"):
+        for name in ("end_room_probability", "single_row_probability", "stack_probability", "shuffle_room_types"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ValueError(f"{name} must be a probability, got {getattr(self, name)}")
         for name in ("geometry_tries", "plan_tries", "kind_tries", "room_count_draws"):

@@ -16,6 +16,8 @@ that two runs on different worlds never mix.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from datagen.world.furnish import FurnishConfig
 from datagen.world.houses import HouseConfig
 from datagen.world.layout import PlanConfig
@@ -55,9 +57,19 @@ MP3D = HouseConfig(
     global_map_cells=960,
 )
 
+# Worlds for generalisation (issue 20): houses a model trained on `mp3d` has not seen.
+# `mp3d_unzoned`: the same programmes and outlines, the room types dealt to the rooms at
+# random (no zoning: a kitchen as likely beside a bedroom as beside the dining room).
+MP3D_UNZONED = replace(MP3D, name="mp3d_unzoned", outline=replace(MP3D.outline, shuffle_room_types=1.0))
+# `mp3d_large`: 20-32 rooms up to 28 m a side (mp3d: 8-25, 23 m), in a 60 m agent map.
+MP3D_LARGE = replace(MP3D, name="mp3d_large", plan=replace(MP3D.plan, min_rooms=20, max_rooms=32, max_extent_m=28.0),
+                     global_map_cells=1200)
+
 WORLDS: dict[str, HouseConfig] = {
     "small": HouseConfig(),
     "mp3d": MP3D,
+    "mp3d_unzoned": MP3D_UNZONED,
+    "mp3d_large": MP3D_LARGE,
 }
 DEFAULT_WORLD = "small"
 

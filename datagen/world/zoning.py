@@ -133,11 +133,7 @@ def _block_rooms(block: Block, units, end_room: bool, cfg: OutlineConfig, pcfg: 
 
 
 def _rooms_ok(rooms: list[PlanRoom]) -> bool:
-    for r in rooms:
-        short, long = sorted((r.width, r.depth))
-        if short < min_side(r.room_type) - 1e-9 or long / short > max_aspect(r.room_type) + 1e-9:
-            return False
-    return True
+    return all(_fits(r, r.room_type) for r in rooms)
 
 
 def _door_edge(a: PlanRoom, b: PlanRoom, cfg: PlanConfig):
@@ -168,6 +164,36 @@ def link_weight(a: PlanRoom, b: PlanRoom) -> float:
     if a.suite >= 0 and a.suite == b.suite:
         w -= SAME_SUITE_BONUS
     return w
+
+
+def _shuffle_types(rooms: list[PlanRoom], rng: np.random.Generator, tries: int = 30) -> bool:
+    """Deal the room types of the rooms other than corridors to those rooms at random
+    (OutlineConfig.shuffle_room_types): the types in random order, the most demanding
+    (largest minimum side) first, each to a random room among those left that it fits
+    (minimum side, aspect); suites are dissolved. False (the rooms untouched) when `tries`
+    deals all end with a type that fits no room left."""
+    idx = [i for i, r in enumerate(rooms) if r.room_type != "corridor"]
+    types = [rooms[i].room_type for i in idx]
+    for _ in range(tries):
+        order = sorted(rng.permutation(len(types)), key=lambda k: -min_side(types[k]))
+        left, dealt = list(idx), {}
+        for k in order:
+            fit = [i for i in left if _fits(rooms[i], types[k])]
+            if not fit:
+                break
+            i = fit[int(rng.integers(len(fit)))]
+            left.remove(i)
+            dealt[i] = types[k]
+        else:
+            for i, t in dealt.items():
+                rooms[i].room_type, rooms[i].suite = t, -1
+            return True
+    return False
+
+
+def _fits(room: PlanRoom, room_type: str) -> bool:
+    short, long = sorted((room.width, room.depth))
+    return short >= min_side(room_type) - 1e-9 and long / short <= max_aspect(room_type) + 1e-9
 
 
 def connect_zoned(plan: Plan, rng: np.random.Generator, cfg: PlanConfig) -> bool:
@@ -230,6 +256,9 @@ def _try_plan(kind: str, n_rooms: int, rng: np.random.Generator, cfg: PlanConfig
     if swap:
         width, depth = depth, width
     if not _rooms_ok(rooms) or not _corridors_open(rooms, cfg):
+        return None
+    # no draw at all without the option: the default worlds' random streams stay as they were
+    if ocfg.shuffle_room_types > 0 and rng.random() < ocfg.shuffle_room_types and not _shuffle_types(rooms, rng):
         return None
     plan = Plan(width, depth, float(rng.uniform(*cfg.wall_height_m)), cfg.wall_thickness_m, rooms,
                 outline_kind=kind, outline_rects=parts)
