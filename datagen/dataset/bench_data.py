@@ -2,10 +2,12 @@
 end-to-end samples per second per core, bytes per sample on disk, 1 -> 2 worker scaling,
 and the cost of the store's integrity step.
 
-    distnav bench data [--shards 4] [--out data/bench/data]    # = python -m datagen.dataset.bench_data
+    distnav bench data [--shards 4] [--world small] [--episodes-per-shard 2] [--out data/bench/data]    # = python -m datagen.dataset.bench_data
 
 End to end means everything a shard does: house generation, ground truth, simulation,
-mapping, exploration policy and planner, packing, compression and the Zarr write.
+mapping, exploration policy and planner, packing, compression and the Zarr write. The
+house and its ground truth, a shard's fixed cost, are also timed alone, per shard and per
+sample (`house_ms_per_sample`, `gt_ms_per_sample`): what a larger world's houses add.
 
 The integrity step (datagen/dataset/integrity.py) is what a shard's write adds so that it
 can be checked: the GT read back and compared, every object of the shard read for its size
@@ -18,7 +20,6 @@ shard's time without it (generation and write), in CPU seconds of the process.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import tempfile
 import time
@@ -26,18 +27,19 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.dataset.generate import DataGenConfig, generate_shard, prepare_store, run
+from datagen.dataset.generate import DataGenConfig, generate_shard, ground_truth, load_house, prepare_store, run
 from datagen.dataset.integrity import check_store
 from datagen.dataset.store import SAMPLE_ARRAYS, open_store, write_house_gt, write_shard
-from datagen.explore.mapper import SemanticMapper
+from datagen.explore.mapper import MapperConfig, SemanticMapper
 from datagen.stage_cli import save_results, stage_parser
 from datagen.world.camera import Pose
 from datagen.world.houses import generate_house_with_topdown
 from datagen.world.simulator import TURN_LEFT, SimConfig, Simulator
+from datagen.world.worlds import DEFAULT_WORLD, WORLDS, global_map_cells, world_config
 
 
-def frame_costs(frames: int = 200) -> dict[str, float]:
-    scene, td = generate_house_with_topdown(0)
+def frame_costs(frames: int = 200, world: str = DEFAULT_WORLD) -> dict[str, float]:
+    scene, td = generate_house_with_topdown(0, world_config(world))
     free = np.argwhere(td.traversable)
     r, c = free[len(free) // 2]
     x, y = td.grid.cell_center_m(r, c)
@@ -49,13 +51,29 @@ def frame_costs(frames: int = 200) -> dict[str, float]:
         t0 = time.perf_counter()
         obs = [sim.step(TURN_LEFT) for _ in range(frames)]
         out[f"render_ms_per_frame_160x120_{mode}"] = 1000 * (time.perf_counter() - t0) / frames
-    mapper = SemanticMapper()
+    mapper = SemanticMapper(MapperConfig(global_size_cells=global_map_cells(world)))
     mapper.reset(pose)
     t0 = time.perf_counter()
     for o in obs:
         mapper.update(o.depth_m, o.semantic, o.pose)
     out["mapping_ms_per_frame"] = 1000 * (time.perf_counter() - t0) / frames
     return out
+
+
+def fixed_costs(cfg: DataGenConfig, shards: int) -> dict[str, float]:
+    """What a shard costs before its episodes, per shard and per sample: the house (plan,
+    furniture, mesh, checks) and its ground truth (an FMM field per target over the whole
+    house), in CPU seconds of this process, over `shards` houses."""
+    house = gt = 0.0
+    for s in range(shards):
+        t0 = time.process_time()
+        _seed, scene, td = load_house(cfg, s)
+        t1 = time.process_time()
+        ground_truth(cfg, scene, td, MapperConfig())
+        house, gt = house + t1 - t0, gt + time.process_time() - t1
+    per = 1000 / shards
+    return {"house_ms_per_shard": house * per, "gt_ms_per_shard": gt * per,
+            "house_ms_per_sample": house * per / cfg.samples_per_shard, "gt_ms_per_sample": gt * per / cfg.samples_per_shard}
 
 
 def end_to_end(cfg: DataGenConfig, workers: int) -> dict:
@@ -119,10 +137,13 @@ def integrity_cost(cfg: DataGenConfig, shards: int) -> dict[str, float]:
 def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     ap = stage_parser(__doc__, prog)
     ap.add_argument("--shards", type=int, default=4, help="houses (shards of the default config) generated end to end, per worker count")
+    ap.add_argument("--world", type=str, default=DEFAULT_WORLD, choices=list(WORLDS), help="the named world of the houses")
+    ap.add_argument("--episodes-per-shard", type=int, default=DataGenConfig.episodes_per_shard, help="episodes per house (the store's)")
     ap.add_argument("--out", type=str, default="data/bench/data", help="folder of results.json and config.yaml")
     args = ap.parse_args(argv)
-    res = frame_costs()
-    cfg = dataclasses.replace(DataGenConfig(), num_shards=args.shards)
+    res = frame_costs(world=args.world)
+    cfg = DataGenConfig(world=args.world, num_shards=args.shards, episodes_per_shard=args.episodes_per_shard)
+    res.update(fixed_costs(cfg, args.shards))
     one = end_to_end(cfg, 1)
     two = end_to_end(cfg, 2)
     res.update(integrity_cost(cfg, args.shards))
