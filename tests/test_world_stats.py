@@ -211,3 +211,21 @@ def test_distnav_stats_with_episodes_writes_both(tmp_path, capsys):
     with pytest.raises(SystemExit):
         cli.main(["stats", "--houses", "1", "--episodes", "-1", "--out", str(tmp_path / "x")])
     assert "--episodes must be >= 0" in capsys.readouterr().err
+
+
+def test_episode_stats_over_worker_processes_are_the_same_rows(tmp_path, capsys):
+    """--workers spreads the sample's houses over processes: the same rows in the same
+    order; --episode-first-house starts the sample at a later house, as a suite's
+    --first-house does."""
+    suite = SuiteConfig(split="val", first_house=2, num_houses=3, episodes_per_house=2)
+    one = episode_stats(suite)
+    two = episode_stats(suite, workers=2)
+    assert two == one and [r["episode_id"] for r in one["rows"]] == [e.episode_id for e in make_episodes(suite)]
+    cli.main(["stats", "--houses", "1", "--split", "val", "--episodes", "6", "--episode-split", "val",
+              "--episodes-per-house", "2", "--episode-first-house", "2", "--workers", "2", "--out", str(tmp_path)])
+    res = json.loads((tmp_path / "stats.json").read_text())["episodes"]
+    assert res["first_house"] == 2 and res["rows"] == one["rows"]
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        cli.main(["stats", "--houses", "1", "--episodes", "2", "--workers", "0", "--out", str(tmp_path / "x")])
+    assert "--workers must be >= 1" in capsys.readouterr().err

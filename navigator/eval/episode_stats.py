@@ -28,11 +28,16 @@ suite of ceil(N / episodes-per-house) houses of --episode-split, in the same sta
 from __future__ import annotations
 
 import math
+import multiprocessing
+import os
 from collections import defaultdict
+from concurrent.futures import ProcessPoolExecutor
+from functools import partial
 
 import numpy as np
 from tqdm import tqdm
 
+from datagen.dataset.lock import worker_init
 from datagen.explore.mapper import SemanticMapper
 from datagen.spec import TURN_LEFT
 from datagen.world import stats as world_stats
@@ -95,14 +100,39 @@ def house_rows(suite: SuiteConfig, index: int, scene: Scene, td: TopDownMaps, gt
     return rows
 
 
-def episode_rows(suite: SuiteConfig, nav: NavigatorConfig | None = None, progress: bool = False) -> list[dict]:
-    """`house_rows` of every house of the suite, in the suite's episode order (make_episodes)."""
+def _init_stats_worker(parent_pid: int) -> None:
+    """A worker process: dies with its parent (datagen.dataset.lock.worker_init), one
+    OpenCV thread (the processes are the parallelism)."""
+    import cv2
+
+    worker_init(parent_pid)
+    cv2.setNumThreads(1)
+
+
+def _rows_of_house(suite: SuiteConfig, nav: NavigatorConfig, i: int) -> list[dict]:
+    scene, td, gt = load_house(house_seed(suite.split, suite.first_house + i), suite.world)
+    return house_rows(suite, i, scene, td, gt, nav)
+
+
+def episode_rows(suite: SuiteConfig, nav: NavigatorConfig | None = None, progress: bool = False, workers: int = 1) -> list[dict]:
+    """`house_rows` of every house of the suite, in the suite's episode order (make_episodes);
+    with `workers` > 1 the houses are spread over that many spawned processes, with the same
+    rows (each house's rows depend on the house and the suite alone)."""
     nav = nav or NavigatorConfig()
-    rows: list[dict] = []
-    for i in tqdm(range(suite.num_houses), desc=f"{suite.world} {suite.split} episodes", disable=not progress):
-        scene, td, gt = load_house(house_seed(suite.split, suite.first_house + i), suite.world)
-        rows += house_rows(suite, i, scene, td, gt, nav)
-    return rows
+    bar = tqdm(total=suite.num_houses, desc=f"{suite.world} {suite.split} episodes", disable=not progress)
+    per_house: list[list[dict]] = []
+    if workers <= 1:
+        for i in range(suite.num_houses):
+            per_house.append(_rows_of_house(suite, nav, i))
+            bar.update()
+    else:
+        with ProcessPoolExecutor(min(workers, suite.num_houses), mp_context=multiprocessing.get_context("spawn"),
+                                 initializer=_init_stats_worker, initargs=(os.getpid(),)) as pool:
+            for rows in pool.map(partial(_rows_of_house, suite, nav), range(suite.num_houses), chunksize=2):
+                per_house.append(rows)
+                bar.update()
+    bar.close()
+    return [r for rows in per_house for r in rows]
 
 
 def summarize(suite: SuiteConfig, rows: list[dict], nav: NavigatorConfig | None = None) -> dict:
@@ -128,9 +158,9 @@ def summarize(suite: SuiteConfig, rows: list[dict], nav: NavigatorConfig | None 
     }
 
 
-def episode_stats(suite: SuiteConfig, nav: NavigatorConfig | None = None, progress: bool = False) -> dict:
+def episode_stats(suite: SuiteConfig, nav: NavigatorConfig | None = None, progress: bool = False, workers: int = 1) -> dict:
     """Every statistic of the suite's episodes (see the module docstring)."""
-    return summarize(suite, episode_rows(suite, nav, progress), nav)
+    return summarize(suite, episode_rows(suite, nav, progress, workers), nav)
 
 
 def report(res: dict) -> str:
@@ -154,21 +184,26 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     ap.add_argument("--episode-split", default="test", choices=["test", "val"], help="held-out split of the episode sample")
     ap.add_argument("--episodes-per-house", type=int, default=SuiteConfig.episodes_per_house, help="episodes per house (the suite's)")
     ap.add_argument("--episode-seed", type=int, default=SuiteConfig.seed, help="seed of the episode draw (the suite's --seed)")
+    ap.add_argument("--episode-first-house", type=int, default=0, help="first house of the episode sample (the suite's --first-house)")
+    ap.add_argument("--workers", type=int, default=1, help="processes the episode sample's houses are spread over (the same numbers)")
     args = ap.parse_args(argv)
     world_stats.check_args(ap, args)
     if args.episodes < 0:
         ap.error(f"--episodes must be >= 0, got {args.episodes}")
+    if args.workers < 1:
+        ap.error(f"--workers must be >= 1, got {args.workers}")
     suite = None
     if args.episodes:
         try:
-            suite = SuiteConfig(world=args.world, split=args.episode_split, num_houses=math.ceil(args.episodes / max(args.episodes_per_house, 1)),
+            suite = SuiteConfig(world=args.world, split=args.episode_split, first_house=args.episode_first_house,
+                                num_houses=math.ceil(args.episodes / max(args.episodes_per_house, 1)),
                                 episodes_per_house=args.episodes_per_house, seed=args.episode_seed)
         except ValueError as e:
             ap.error(str(e))
     res = world_stats.measure(args.world, args.split, args.houses)
     print(world_stats.report(res))
     if suite is not None:
-        res["episodes"] = episode_stats(suite, progress=True)
+        res["episodes"] = episode_stats(suite, progress=True, workers=args.workers)
         print("\n" + report(res["episodes"]))
     print(f"[stats] -> {world_stats.write(ap, args, res)}")
 
