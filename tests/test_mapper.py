@@ -424,3 +424,26 @@ def test_frames_at_any_dividing_stride_are_accepted():
 def test_bad_mapper_config_raises(kwargs):
     with pytest.raises(ValueError):
         MapperConfig(**kwargs)
+
+
+def test_the_mapper_keeps_the_box_of_the_explored_cells():
+    """SemanticMapper.explored_box is mask_bbox of the explored channel after every frame
+    (callers skip a pass over the map with it), None after a reset."""
+    from datagen.explore.planner_state import mask_bbox
+
+    scene, td = generate_house_with_topdown(2)
+    sim = Simulator(scene, td, SimConfig(semantic_mode="gt"), rng=np.random.default_rng(0))
+    free = np.argwhere(td.traversable)
+    rng = np.random.default_rng(1)
+    mapper = SemanticMapper(MapperConfig(global_size_cells=360, local_size_cells=120))
+    for start in range(2):
+        r, c = free[rng.integers(len(free))]
+        x, y = td.grid.cell_center_m(r, c)
+        obs = sim.reset(Pose(float(x), float(y), float(rng.uniform(0, 360))))
+        mapper.reset(obs.pose)
+        assert mapper.explored_box is None
+        for action in [TURN_LEFT] * 4 + [MOVE_FORWARD] * 6 + [TURN_RIGHT] * 3 + [MOVE_FORWARD] * 4:
+            mapper.update(obs.depth_m, obs.semantic, obs.pose)
+            assert mapper.explored_box == mask_bbox(mapper.global_map[EXPLORED])
+            obs = sim.step(action)
+    assert mapper.explored_box is not None

@@ -268,6 +268,7 @@ def generate_shard(cfg: DataGenConfig, shard: int, mapper_cfg: MapperConfig | No
                     obstacle=g[0], explored=g[1], agent_rc=mapper.agent_rc(obs.pose),
                     heading_deg=obs.pose.heading_deg, step=t - 1, collided=obs.collided,
                     window_origin_rc=mapper.local_origin_rc, window_size_cells=(mcfg.local_size_cells,) * 2,
+                    explored_box=mapper.explored_box,
                 )
             )
             obs = sim.step(action)

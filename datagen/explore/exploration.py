@@ -44,6 +44,9 @@ class ExplorationObs:
     collided: bool = False  # the previous MOVE_FORWARD did not move the agent
     window_origin_rc: tuple[int, int] = (0, 0)  # local window's first cell in the map
     window_size_cells: tuple[int, int] | None = None  # None: the whole map
+    # mask_bbox(explored) (r0, r1, c0, c1), when the caller keeps it (SemanticMapper.explored_box):
+    # the planner then skips a pass over the map; None: the planner computes it
+    explored_box: tuple[int, int, int, int] | None = None
 
 
 class ExplorationPolicy(Protocol):
@@ -116,7 +119,7 @@ class _PlannerPolicy:
         raise NotImplementedError
 
     def _plan(self, obs: ExplorationObs, goal: np.ndarray):
-        return self.planner.plan(obs.obstacle, obs.explored, goal, obs.agent_rc, obs.heading_deg)
+        return self.planner.plan(obs.obstacle, obs.explored, goal, obs.agent_rc, obs.heading_deg, explored_box=obs.explored_box)
 
 
 class RandomExp(_PlannerPolicy):
@@ -162,7 +165,7 @@ class RandomExp(_PlannerPolicy):
     def _choose(self, obs: ExplorationObs) -> None:
         """After the current corner failed: the next reachable corner clockwise, else the
         reachable cell nearest the current corner (one FMM from the agent for all four)."""
-        reach = self.planner.distance_from_agent(obs.obstacle, obs.explored, obs.agent_rc)
+        reach = self.planner.distance_from_agent(obs.obstacle, obs.explored, obs.agent_rc, explored_box=obs.explored_box)
         for k in range(1, 4):
             i = (self.corner_index + k) % 4
             if np.isfinite(reach[self.corner_rc(obs, i)]):
@@ -227,7 +230,7 @@ class FrontierExp(_PlannerPolicy):
         self._wandering = False
         reach = None
         for relaxed in (False, True):
-            reach = self.planner.distance_from_agent(obs.obstacle, obs.explored, obs.agent_rc, relaxed)
+            reach = self.planner.distance_from_agent(obs.obstacle, obs.explored, obs.agent_rc, relaxed, explored_box=obs.explored_box)
             ok = cand & np.isfinite(reach) & (reach > min_m)
             if ok.any():
                 i = int(np.argmin(np.where(ok, reach, np.inf)))

@@ -91,6 +91,9 @@ class SemanticMapper:
         self.grid = GridSpec((0.0, 0.0), (n, n), self.config.cell_size_m)
         self.local_origin_rc = (0, 0)
         self.steps = 0
+        # (r0, r1, c0, c1), inclusive: the box of the explored cells (mask_bbox of the
+        # explored channel), kept as frames come in; None before any
+        self.explored_box: tuple[int, int, int, int] | None = None
         k = self.config.explored_closing_cells
         self._close = np.ones((k, k), np.uint8)
 
@@ -110,6 +113,7 @@ class SemanticMapper:
         self.grid = GridSpec((col0 * c, row0 * c), (cfg.global_size_cells,) * 2, c)
         self.global_map[:] = False
         self.tall[:] = False
+        self.explored_box = None
         self.steps = 0
         self.recenter(start_pose)
 
@@ -201,6 +205,11 @@ class SemanticMapper:
             frame[row - r0, col - c0] = 1
             frame = cv2.morphologyEx(frame, cv2.MORPH_CLOSE, self._close)
             self.global_map[EXPLORED, r0:r1, c0:c1] |= frame.astype(bool)
+            x, y, w, h = cv2.boundingRect(frame)
+            if w:
+                box = (r0 + y, r0 + y + h - 1, c0 + x, c0 + x + w - 1)
+                e = self.explored_box
+                self.explored_box = box if e is None else (min(e[0], box[0]), max(e[1], box[1]), min(e[2], box[2]), max(e[3], box[3]))
         band = (z >= cfg.obstacle_min_height_m) & (z <= cfg.obstacle_max_height_m)
         brow, bcol, bpix, bz, bsem = row[band], col[band], pix[band], z[band], sem[band]
         if not (self.global_map.flags.c_contiguous and self.tall.flags.c_contiguous):

@@ -207,13 +207,16 @@ class FMMPlanner:
         win over the agent's trail (datagen/explore/planner_state.py)."""
         self.marks.record_collision(agent_rc, heading_deg)
 
-    def distance_from_agent(self, obstacle: np.ndarray, explored: np.ndarray, agent_rc, relaxed: bool = False) -> np.ndarray:
+    def distance_from_agent(self, obstacle: np.ndarray, explored: np.ndarray, agent_rc, relaxed: bool = False,
+                            explored_box=None) -> np.ndarray:
         """float32 (H, W): geodesic distance (m) from the agent to every cell it can reach
-        on the planning domain (inf elsewhere). `relaxed` uses the fallback dilation."""
+        on the planning domain (inf elsewhere). `relaxed` uses the fallback dilation.
+        `explored_box`: mask_bbox(explored) when the caller keeps it (the mapper does),
+        saving a pass over the map."""
         self._check(obstacle, explored)
         cell = self.marks.cell(agent_rc)
         self.marks.visit(cell)
-        box = self.marks.crop_box([mask_bbox(explored)], cell)
+        box = self.marks.crop_box([mask_bbox(explored) if explored_box is None else explored_box], cell)
         dil = self.config.fallback_dilation_cells if relaxed else self.config.obstacle_dilation_cells
         dom, _ = self.marks.domain(obstacle, explored, box, cell, dil)
         field = self.fields.from_agent(dom, (cell[0] - box[0], cell[1] - box[2]), box)
@@ -225,11 +228,12 @@ class FMMPlanner:
         return out
 
     def plan(self, obstacle: np.ndarray, explored: np.ndarray, goal_mask: np.ndarray, agent_rc, heading_deg: float,
-             exact: bool = False) -> PlanResult:
+             exact: bool = False, explored_box=None) -> PlanResult:
         """The next action towards the nearest goal cell (any cell of `goal_mask`). `exact`:
         never the coarse field (see PlannerConfig.coarse_above_cells), for goals whose
         approach must be planned on the fine domain all the way (an object: its region's
-        edge can leave slivers of the dilated band that the coarse grid steps over)."""
+        edge can leave slivers of the dilated band that the coarse grid steps over).
+        `explored_box`: as in distance_from_agent."""
         c = self.config
         self._check(obstacle, explored)
         goal_mask = np.asarray(goal_mask, dtype=bool)
@@ -250,7 +254,7 @@ class FMMPlanner:
             if goal.size:
                 cols = goal % self.shape[1]
                 goal_box = (int(goal[0]) // self.shape[1], int(goal[-1]) // self.shape[1], int(cols.min()), int(cols.max()))
-            box = self.marks.crop_box([mask_bbox(explored), goal_box], cell)
+            box = self.marks.crop_box([mask_bbox(explored) if explored_box is None else explored_box, goal_box], cell)
             hint = self._hint(goal_mask, goal_box, cell)
             cached = self.fields.field(obstacle, explored, goal_mask, goal_box, box, cell, hint, coarse=not exact)
             cached.update({

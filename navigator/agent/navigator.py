@@ -49,7 +49,6 @@ from datagen.explore.exploration import ExplorationObs, FrontierExp, RandomExp, 
 from datagen.explore.frontier import near_frontier_mask
 from datagen.explore.mapper import EXPLORED, OBSTACLE, SemanticMapper
 from datagen.explore.planner import FMMPlanner
-from datagen.explore.planner_state import mask_bbox
 from datagen.spec import MOVE_FORWARD, STOP, TURN_LEFT
 from datagen.world.camera import Pose
 from datagen.world.categories import NUM_SEMANTIC, TARGET_CATEGORIES, target_index
@@ -250,7 +249,7 @@ class Navigator:
         as slices; None before anything is explored. Every mapped cell is explored (a
         frame's points all count as explored), so whole-map masks are computed on this
         box alone: the same result, at the cost of the explored area, not of the map."""
-        box = mask_bbox(self.mapper.global_map[EXPLORED])
+        box = self.mapper.explored_box  # = mask_bbox of the explored channel, kept by the mapper
         if box is None:
             return None
         h, w = self.checked.shape
@@ -302,7 +301,7 @@ class Navigator:
         target = self._target = self.target_mask()  # the record's goal in "target" and "stop" mode
         if target.any():
             # exact: the object's approach on the fine field all the way (FMMPlanner.plan)
-            res = self.planner.plan(obstacle, explored, self.goal_region(target), rc, hd, exact=True)
+            res = self.planner.plan(obstacle, explored, self.goal_region(target), rc, hd, exact=True, explored_box=self.mapper.explored_box)
             # self.mode is still the last step's: a bump of the target approach's own step
             blocked = self._bumped and self.mode == "target" and self._blocked_near(target, rc)
             self.target_distance_m = res.distance_m
@@ -319,7 +318,7 @@ class Navigator:
             return TURN_LEFT
         sighting = self.sighting_mask()
         if sighting.any():
-            res = self.planner.plan(obstacle, explored, self.goal_region(sighting), rc, hd, exact=True)
+            res = self.planner.plan(obstacle, explored, self.goal_region(sighting), rc, hd, exact=True, explored_box=self.mapper.explored_box)
             if res.reachable and not res.failed and res.action != STOP:
                 self.mode, self.goal_rc = "verify", None
                 return res.action
@@ -329,6 +328,7 @@ class Navigator:
         xo = ExplorationObs(
             obstacle=obstacle, explored=explored, agent_rc=rc, heading_deg=hd, step=self.step,
             window_origin_rc=self.mapper.local_origin_rc, window_size_cells=(self.config.mapper.local_size_cells,) * 2,
+            explored_box=self.mapper.explored_box,
         )
         if strategy == "frontier":
             self.mode = "frontier"
@@ -364,7 +364,7 @@ class Navigator:
                 return self.random.act(xo)
             goal = np.zeros_like(obstacle)
             goal[self.goal_rc] = True
-            res = self.planner.plan(obstacle, explored, goal, rc, hd)
+            res = self.planner.plan(obstacle, explored, goal, rc, hd, explored_box=self.mapper.explored_box)
             if res.reachable and not res.failed and res.action != STOP:
                 self.mode = "goal"
                 return res.action
@@ -403,7 +403,7 @@ class Navigator:
         if not cand.any():
             self.goal_rc = None
             return
-        reach_map = self.planner.distance_from_agent(obstacle, explored, rc)
+        reach_map = self.planner.distance_from_agent(obstacle, explored, rc, explored_box=self.mapper.explored_box)
         reach = reach_map[sl]
         near = cfg.planner.stop_radius_m + cfg.planner.cell_size_m
         if self.goal_rc is not None and reach_map[self.goal_rc] <= near:  # reached: rule it out
