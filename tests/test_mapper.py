@@ -436,7 +436,7 @@ def test_the_mapper_keeps_the_box_of_the_explored_cells():
     free = np.argwhere(td.traversable)
     rng = np.random.default_rng(1)
     mapper = SemanticMapper(MapperConfig(global_size_cells=360, local_size_cells=120))
-    for start in range(2):
+    for _start in range(2):
         r, c = free[rng.integers(len(free))]
         x, y = td.grid.cell_center_m(r, c)
         obs = sim.reset(Pose(float(x), float(y), float(rng.uniform(0, 360))))
