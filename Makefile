@@ -35,7 +35,7 @@ ABLATE_ARGS ?=
 yaml_of = $(if $(filter %.yaml %.yml,$(1)),$(1),$(2)/$(1).yaml)
 RUN := $(basename $(notdir $(lastword $(CONFIG))))
 
-.PHONY: help install lint test smoke demo data inspect train eval ablate bench draw stats reproduce clean clean-venv
+.PHONY: help install lint test smoke demo data inspect train eval ablate bench draw stats reproduce reproduce-mp3d clean clean-venv
 
 help:
 	@echo "make install     the environment in $(VENV) (CPU torch, the package editable, test and ray extras)"
@@ -52,6 +52,7 @@ help:
 	@echo "make draw        draw one house (SPLIT=$(SPLIT), INDEX=$(INDEX), TARGET=$(TARGET)) -> $(OUT)/"
 	@echo "make stats       co-occurrence statistics over 200 procedural houses -> data/stats/"
 	@echo "make reproduce   the shipped export's recipe, one config chain (4.9 h on 2 cores) -> data/exports/context/"
+	@echo "make reproduce-mp3d  the mp3d world's store and model, resumable (hours on a CPU) -> data/exports/mp3d/"
 	@echo "make clean       delete the generated outputs under data/ (everything git ignores there)"
 	@echo "make clean-venv  delete the environment"
 
@@ -149,6 +150,15 @@ reproduce: $(STAMP)
 	@$(call done,context) || { $(call last_ckpt,extra); \
 		$(DISTNAV) train $(call chain,4) --model.init_from "$$ckpt" $(TRAIN_ARGS); }
 	@echo "[reproduce] data/exports/context: compare it with data/exports/shipped (make eval SUITE=val EXPORT=data/exports/context)"
+
+# The mp3d world's model (issue 20): its 300,000-sample store (resumes by itself), then
+# model/configs/mp3d.yaml, resumed from the newest data/runs/mp3d last.ckpt when an earlier
+# run stopped (it trains for hours on a CPU); done when data/exports/mp3d exists.
+reproduce-mp3d: $(STAMP)
+	$(DISTNAV) data --config datagen/configs/mp3d.yaml --workers $(WORKERS)
+	@$(call done,mp3d) || { ckpt=$$(ls -t data/runs/mp3d/tb/version_*/checkpoints/last.ckpt 2>/dev/null | head -n 1); \
+		$(DISTNAV) train --config model/configs/mp3d.yaml $${ckpt:+--ckpt_path "$$ckpt"} $(TRAIN_ARGS); }
+	@echo "[reproduce-mp3d] data/exports/mp3d: make eval SUITE=mp3d_val, then SUITE=mp3d"
 
 # Generated outputs are what git ignores under data/ (.gitignore keeps the shipped export,
 # data/README.md and the quoted evaluation reports tracked).
