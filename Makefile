@@ -153,7 +153,8 @@ reproduce: $(STAMP)
 
 # The mp3d world's model (issue 20): its 300,000-sample store (resumes by itself), then
 # model/configs/mp3d.yaml, resumed from the newest data/runs/mp3d last.ckpt when an earlier
-# run stopped (it trains for hours on a CPU); done when data/exports/mp3d exists.
+# run was killed (it trains for hours on a CPU); done when data/exports/mp3d exists. A run
+# that ends on its max_time guard exports what it has: delete data/exports/mp3d to train on.
 reproduce-mp3d: $(STAMP)
 	$(DISTNAV) data --config datagen/configs/mp3d.yaml --workers $(WORKERS)
 	@$(call done,mp3d) || { ckpt=$$(ls -t data/runs/mp3d/tb/version_*/checkpoints/last.ckpt 2>/dev/null | head -n 1); \

@@ -46,8 +46,8 @@ class UNetConfig:
     # How each up level enlarges its input to the skip's size before the concatenation and
     # the ResBlock's 3 x 3 convolutions: "bilinear" (every export before the option) or
     # "nearest" (the resize-convolution: the convolutions that follow learn the
-    # interpolation). Nearest trains 8 % faster on a CPU, whose bilinear backward is slow
-    # (reports/2026-12-17-mp3d-data-and-speed.md).
+    # interpolation). Nearest trains 13 % faster on this CPU (bf16, channels_last, width 16:
+    # 17.2 against 15.2 samples/s, reports/2026-12-17-mp3d-data-and-speed.md).
     upsample: str = "bilinear"
 
     def __post_init__(self) -> None:

@@ -125,7 +125,12 @@ def test_plan_config_rejects_contradictions():
     # the house must fit its world's global map: 30 m does not fit the small world's 24 m
     with pytest.raises(ValueError, match=r"plan.max_extent_m 30.0 m does not fit the 24 m global map \(global_map_cells 480\)"):
         HouseConfig(plan=PlanConfig(max_extent_m=30.0))
-    assert HouseConfig(plan=PlanConfig(max_extent_m=30.0), global_map_cells=960).plan.max_extent_m == 30.0
+    # 30 m fits 48 m centred on the house, not from every start
+    wide = HouseConfig(plan=PlanConfig(max_extent_m=30.0), global_map_cells=960)
+    assert wide.plan.max_extent_m == 30.0 and not wide.map_holds_house_from_any_start
+    assert HouseConfig(plan=PlanConfig(max_extent_m=24.0), global_map_cells=960).map_holds_house_from_any_start
+    with pytest.raises(ValueError, match="global_map_cells must be an int"):
+        HouseConfig(global_map_cells=True)
     with pytest.raises(ValueError, match="door_height_m"):
         PlanConfig(door_height_m=(2.4, 2.6), wall_height_m=(2.5, 3.0))
     with pytest.raises(ValueError, match="min_targets"):

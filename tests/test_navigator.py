@@ -257,6 +257,21 @@ def test_sector_mask_geometry():
     assert big[disk].mean() == pytest.approx(1 / 3, abs=0.005)
 
 
+def test_sector_mask_on_a_crop_is_the_whole_maps_bit_for_bit():
+    """The navigator chooses goals on a crop of its map (Navigator.work_box): with the crop's
+    origin the sector is computed in map cells, so a cell on the sector's edge falls the
+    same way as on the whole map (an agent position relative to the crop rounds otherwise
+    in float32)."""
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        agent = (float(rng.uniform(100, 860)), float(rng.uniform(100, 860)))
+        heading = float(rng.uniform(0, 360))
+        whole = sector_mask((960, 960), agent, heading, 120.0)
+        r0, c0 = int(rng.integers(0, 400)), int(rng.integers(0, 400))
+        crop = sector_mask((300, 350), agent, heading, 120.0, origin_rc=(r0, c0))
+        assert np.array_equal(crop, whole[r0 : r0 + 300, c0 : c0 + 350])
+
+
 # -- observations and construction --------------------------------------------------------
 def random_nav() -> Navigator:
     nav = Navigator(NavigatorConfig(strategy="random"))

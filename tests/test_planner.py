@@ -147,6 +147,14 @@ def test_b_exp_on_a_mostly_unexplored_map_equals_the_whole_map_computation(edge_
         np.testing.assert_array_equal(got, want)
 
 
+def test_b_exp_refuses_maps_of_two_shapes():
+    explored = np.zeros((10, 10), bool)
+    explored[3:6, 3:6] = True
+    for e in (explored, np.zeros((10, 10), bool)):  # a small blob would crop both alike; an empty map returns early
+        with pytest.raises(ValueError, match=r"explored \(10, 10\) and obstacle \(20, 20\) differ in shape"):
+            near_frontier_mask(e, np.zeros((20, 20), bool))
+
+
 def test_b_exp_empty_without_frontier():
     assert not near_frontier_mask(np.zeros((20, 20), bool), np.zeros((20, 20), bool)).any()
     # a fully explored map has no frontier either (the map edge counts as explored)

@@ -310,6 +310,8 @@ def test_the_global_map_holds_the_whole_house_from_any_start(houses):
     """From the traversable cells farthest out in each direction, a mapper of the world's
     global map size (HouseConfig.global_map_cells) holds every floor cell of the house."""
     assert global_map_cells("small") == MapperConfig().global_size_cells == 480 and global_map_cells("mp3d") == 960
+    assert MP3D.map_holds_house_from_any_start and world_config("mp3d_large").map_holds_house_from_any_start
+    assert not world_config("small").map_holds_house_from_any_start  # the paper's 24 m: central starts only
     mapper = SemanticMapper(MapperConfig(global_size_cells=global_map_cells("mp3d")))
     small = SemanticMapper(MapperConfig())
     outside_small = 0
@@ -349,7 +351,7 @@ def test_the_unzoned_world_deals_room_types_at_random(plans):
     assert cfg.outline.shuffle_room_types == 1.0 and cfg.plan == MP3D.plan
     unzoned = [make_zoned_plan(np.random.default_rng(seed), cfg.plan, cfg.outline) for seed in range(40)]
     for p in unzoned:
-        assert all(r.suite == -1 for r in p.rooms)
+        assert all(r.suite == -1 and r.zone == "" for r in p.rooms)  # an unzoned plan's meta
         for r in p.rooms:
             short, long = sorted((r.width, r.depth))
             assert short >= min_side(r.room_type) - 1e-9 and long / short <= max_aspect(r.room_type) + 1e-9

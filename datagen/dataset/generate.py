@@ -227,7 +227,7 @@ def ground_truth(cfg: DataGenConfig, scene: Scene, td: TopDownMaps, mapper_cfg: 
 def generate_shard(cfg: DataGenConfig, shard: int, mapper_cfg: MapperConfig | None = None) -> ShardResult:
     """All samples of one shard, in memory (pure: no I/O)."""
     t0 = time.perf_counter()
-    # the world's global map (GLOBAL_MAP_CELLS), as the evaluator's navigator has it
+    # the world's global map (HouseConfig.global_map_cells), as the evaluator's navigator has it
     mcfg = mapper_cfg or MapperConfig(global_size_cells=global_map_cells(cfg.world))
     seed, scene, td = load_house(cfg, shard)
     gt = ground_truth(cfg, scene, td, mcfg)

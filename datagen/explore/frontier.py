@@ -59,6 +59,8 @@ def near_frontier_mask(
         raise ValueError(f"cell_size_m must be > 0, got {cell_size_m}")
     explored = np.asarray(explored, dtype=bool)
     obstacle = np.asarray(obstacle, dtype=bool)
+    if explored.shape != obstacle.shape:  # before the crop, which would make them agree
+        raise ValueError(f"explored {explored.shape} and obstacle {obstacle.shape} differ in shape")
     out = np.zeros(explored.shape, dtype=bool)
     rows, cols = np.flatnonzero(explored.any(axis=1)), np.flatnonzero(explored.any(axis=0))
     if not len(rows):

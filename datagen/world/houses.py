@@ -72,12 +72,23 @@ class HouseConfig:
             raise ValueError(f"max_island_m2 must be >= 0, got {self.max_island_m2}")
         if self.furnish_tries < 1 or self.plan_tries < 1:
             raise ValueError("furnish_tries and plan_tries must be >= 1")
-        if not (isinstance(self.global_map_cells, int) and self.global_map_cells >= SPEC.map.local_size_cells):
-            raise ValueError(f"global_map_cells must be an int >= the local map's {SPEC.map.local_size_cells}, got {self.global_map_cells!r}")
-        map_m = self.global_map_cells * SPEC.map.cell_size_m
-        if self.plan.max_extent_m > map_m - 1.0:  # the house fits its map (centred on it) with 0.5 m a side
+        cells = self.global_map_cells
+        if not (isinstance(cells, int) and not isinstance(cells, bool) and cells >= SPEC.map.local_size_cells):
+            raise ValueError(f"global_map_cells must be an int >= the local map's {SPEC.map.local_size_cells}, got {cells!r}")
+        map_m = cells * SPEC.map.cell_size_m
+        # The least a map must do: hold the house were it centred on it. Holding it from any
+        # start (the agent starts at the map's centre) takes twice the largest side:
+        # `map_holds_house_from_any_start`, true of mp3d and mp3d_large, not of small,
+        # which keeps the paper's 24 m (its houses are at most 16.2 m long on the test split).
+        if self.plan.max_extent_m > map_m - 1.0:
             raise ValueError(f"plan.max_extent_m {self.plan.max_extent_m} m does not fit the {map_m:g} m global map "
-                             f"(global_map_cells {self.global_map_cells}) with 0.5 m a side")
+                             f"(global_map_cells {cells}) even centred on the house, with 0.5 m a side")
+
+    @property
+    def map_holds_house_from_any_start(self) -> bool:
+        """Whether the agent's global map, centred on any start, holds the whole house:
+        global_map_cells x cell >= 2 x plan.max_extent_m."""
+        return self.global_map_cells * SPEC.map.cell_size_m >= 2 * self.plan.max_extent_m
 
 
 def house_seed(split: str, index: int) -> int:

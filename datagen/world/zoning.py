@@ -170,8 +170,9 @@ def _shuffle_types(rooms: list[PlanRoom], rng: np.random.Generator, tries: int =
     """Deal the room types of the rooms other than corridors to those rooms at random
     (OutlineConfig.shuffle_room_types): the types in random order, the most demanding
     (largest minimum side) first, each to a random room among those left that it fits
-    (minimum side, aspect); suites are dissolved. False (the rooms untouched) when `tries`
-    deals all end with a type that fits no room left."""
+    (minimum side, aspect); suites are dissolved and zones cleared (an unzoned plan's "",
+    so that the house's room_zones meta does not call a dealt bedroom public). False (the
+    rooms untouched) when `tries` deals all end with a type that fits no room left."""
     idx = [i for i, r in enumerate(rooms) if r.room_type != "corridor"]
     types = [rooms[i].room_type for i in idx]
     for _ in range(tries):
@@ -187,6 +188,8 @@ def _shuffle_types(rooms: list[PlanRoom], rng: np.random.Generator, tries: int =
         else:
             for i, t in dealt.items():
                 rooms[i].room_type, rooms[i].suite = t, -1
+            for r in rooms:
+                r.zone = ""
             return True
     return False
 

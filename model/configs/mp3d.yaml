@@ -7,7 +7,8 @@
 # 30,000 steps of batch 8 (240,000 samples, 0.9 of an epoch of the 270,000 training
 # samples; 10 % of the houses are held out for validation), a warm-up of 200 steps and a
 # cosine from 1e-3 down to 5 %. On this 2-core CPU it runs for hours: it checkpoints every
-# validation (every 1,000 steps) and resumes where it stopped:
+# validation (every 1,000 steps), and a killed run resumes from its last.ckpt (a run that
+# ends on the max_time guard exports what it has):
 #   distnav train --config model/configs/mp3d.yaml                      # = make train CONFIG=model/configs/mp3d.yaml
 #   distnav train --config model/configs/mp3d.yaml --ckpt_path data/runs/mp3d/tb/version_<n>/checkpoints/last.ckpt
 # On a GPU: add --trainer.accelerator=gpu (and --data.num_workers=8). Writes data/runs/mp3d/

@@ -416,9 +416,9 @@ class Navigator:
         if prev is not None and not (0 <= prev[0] < cand.shape[0] and 0 <= prev[1] < cand.shape[1]):
             prev = None  # outside the box: no candidate
         choice = select_goal(
-            strategy, self._value[sl], self._far[sl], cand, reach, agent_rc=(rc[0] - r0, rc[1] - c0), heading_deg=hd,
+            strategy, self._value[sl], self._far[sl], cand, reach, agent_rc=rc, heading_deg=hd,
             door_prob=self.door_prob, sector_deg=cfg.door_sector_deg, door_threshold=cfg.door_threshold, previous_rc=prev,
-            keep_margin_m=cfg.goal_keep_margin_m, tie_m=cfg.goal_tie_m,
+            keep_margin_m=cfg.goal_keep_margin_m, tie_m=cfg.goal_tie_m, origin_rc=(r0, c0),
         )
         new = None if choice is None else (choice.rc[0] + r0, choice.rc[1] + c0)
         if new != self.goal_rc:

@@ -4,7 +4,8 @@ Every array is in one frame (the navigator uses the global map): `value_m` is th
 predicted (or true) distance to the goal category per cell, `far` marks cells in the last,
 open bin, `candidates` are the cells a goal may be put on (B_exp, not an obstacle,
 reachable, not already visited as a goal), `reach_m` is the planner's distance from the
-agent (inf where unreachable).
+agent (inf where unreachable). The arrays may be a crop of the map: `origin_rc` is then the
+map cell of their (0, 0), and `agent_rc` stays in map cells.
 
 - PP, path planning:   argmin over candidates of reach_m + value_m
 - CF, closest first:   argmin of value_m, ties (within `tie_m`) broken by reach_m
@@ -37,11 +38,15 @@ class GoalChoice:
     restricted_to_doors: bool = False  # DEF chose inside the sector
 
 
-def sector_mask(shape: tuple[int, int], agent_rc, heading_deg: float, sector_deg: float) -> np.ndarray:
+def sector_mask(shape: tuple[int, int], agent_rc, heading_deg: float, sector_deg: float,
+                origin_rc: tuple[int, int] = (0, 0)) -> np.ndarray:
     """Cells whose centre lies within sector_deg / 2 of the heading, seen from the agent.
-    Rows grow with +y, the heading is counter-clockwise from +col (+x)."""
-    rows = np.arange(shape[0], dtype=np.float32)[:, None] + 0.5 - float(agent_rc[0])
-    cols = np.arange(shape[1], dtype=np.float32)[None, :] + 0.5 - float(agent_rc[1])
+    Rows grow with +y, the heading is counter-clockwise from +col (+x). `origin_rc`: the
+    map cell of the array's (0, 0) when it is a crop (agent_rc stays in map cells), so that
+    a crop gives bit for bit the cells of the whole map's mask."""
+    r0, c0 = origin_rc
+    rows = np.arange(r0, r0 + shape[0], dtype=np.float32)[:, None] + 0.5 - float(agent_rc[0])
+    cols = np.arange(c0, c0 + shape[1], dtype=np.float32)[None, :] + 0.5 - float(agent_rc[1])
     ang = np.degrees(np.arctan2(rows, cols))
     diff = (ang - heading_deg + 180.0) % 360.0 - 180.0
     return np.abs(diff) <= sector_deg / 2.0
@@ -73,6 +78,7 @@ def select_goal(
     previous_rc: tuple[int, int] | None = None,
     keep_margin_m: float = 0.0,
     tie_m: float = TIE_M,
+    origin_rc: tuple[int, int] = (0, 0),
 ) -> GoalChoice | None:
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown strategy {strategy!r}; expected one of {STRATEGIES}")
@@ -86,7 +92,7 @@ def select_goal(
     if strategy == "def" and door_prob >= door_threshold:
         if agent_rc is None:
             raise ValueError("DEF needs the agent's cell")
-        b_d = cand & sector_mask(cand.shape, agent_rc, heading_deg, sector_deg)
+        b_d = cand & sector_mask(cand.shape, agent_rc, heading_deg, sector_deg, origin_rc)
         if b_d.any():
             cand, restricted = b_d, True
     if strategy == "pp":

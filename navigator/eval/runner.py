@@ -89,8 +89,8 @@ class EvalConfig:
 
 
 def world_navigator(ncfg: NavigatorConfig, world: str) -> NavigatorConfig:
-    """`ncfg` with a global map at least as large as world `world` needs
-    (datagen/world/worlds.py GLOBAL_MAP_CELLS: the whole house from any start)."""
+    """`ncfg` with a global map at least as large as world `world` gives its agent
+    (HouseConfig.global_map_cells, datagen/world/worlds.py)."""
     need = global_map_cells(world)
     if ncfg.mapper.global_size_cells >= need:
         return ncfg
