@@ -125,10 +125,40 @@ def desk_set(pl: RoomPlacer, chair_p: float = 0.9, monitor_p: float = 0.4) -> No
     pl.maybe_on_top(desk, {"book": 0.4, "cup": 0.3, "bottle": 0.15, "small_plant": 0.1}, 2)
 
 
-def shelf(pl: RoomPlacer, kind: str = "shelf") -> None:
+def shelf(pl: RoomPlacer, kind: str = "shelf", items: dict[str, float] = SMALL_ON_SHELF, most: int = 4) -> None:
+    """A shelf against a wall with up to `most` of `items` (kind: probability) on it."""
     s = pl.against_wall(kind)
     if s is not None:
-        pl.maybe_on_top(s, SMALL_ON_SHELF, 4)
+        pl.maybe_on_top(s, items, most)
+
+
+def coffee_table(pl: RoomPlacer, couch: int, items: dict[str, float]) -> None:
+    """A coffee table 0.45 m in front of the couch, up to two of `items` on it."""
+    c = pl.objects[couch]
+    rot = np.deg2rad(c.yaw_deg)
+    off = c.size_m[1] / 2 + 0.45
+    center = (c.position_m[0] - np.sin(rot) * off, c.position_m[1] + np.cos(rot) * off)
+    ct = pl.anywhere("coffee_table", None, center, 0.1, c.yaw_deg, margin_m=0.3)
+    if ct is not None:
+        pl.maybe_on_top(ct, items, 2)
+
+
+def bed_with_nightstands(pl: RoomPlacer, on_nightstand: dict[str, float]) -> None:
+    """A bed against a wall (97 %), a nightstand on each side (75 % each) with one of
+    `on_nightstand` on it at most."""
+    bed = pl.against_wall("bed", jitter_m=0.5) if chance(pl, 0.97) else None
+    if bed is None:
+        return
+    b = pl.objects[bed]
+    side = side_of(b)
+    along = along_wall(b, side)
+    for sign in (-1, 1):
+        if chance(pl, 0.75):
+            ns_size = sample_size("nightstand", pl.rng)
+            a = along + sign * (b.size_m[0] / 2 + ns_size[0] / 2 + 0.05)
+            ns = pl.against_wall("nightstand", side, a, ns_size, jitter_m=0.02)
+            if ns is not None:
+                pl.maybe_on_top(ns, on_nightstand, 1)
 
 
 def living_room(pl: RoomPlacer) -> None:
@@ -146,14 +176,8 @@ def living_room(pl: RoomPlacer) -> None:
                 stand = pl.against_wall("tv_stand")
                 if stand is not None:
                     pl.on_top(stand, "tv")
-        if chance(pl, 0.6):  # coffee table in front of the couch
-            c = pl.objects[couch]
-            rot = np.deg2rad(c.yaw_deg)
-            off = c.size_m[1] / 2 + 0.45
-            center = (c.position_m[0] - np.sin(rot) * off, c.position_m[1] + np.cos(rot) * off)
-            ct = pl.anywhere("coffee_table", None, center, 0.1, c.yaw_deg, margin_m=0.3)
-            if ct is not None:
-                pl.maybe_on_top(ct, {"vase": 0.3, "cup": 0.3, "book": 0.3, "bottle": 0.1}, 2)
+        if chance(pl, 0.6):
+            coffee_table(pl, couch, {"vase": 0.3, "cup": 0.3, "book": 0.3, "bottle": 0.1})
     elif chance(pl, 0.4):
         stand = pl.against_wall("tv_stand")
         if stand is not None:
@@ -203,7 +227,9 @@ def run_along_walls(pl: RoomPlacer, modules: list[str]) -> dict[str, int]:
     return placed
 
 
-def kitchen(pl: RoomPlacer) -> None:
+def kitchen_run(pl: RoomPlacer) -> None:
+    """Counters with an oven and a refrigerator along the walls, a sink and small things on
+    the counters, a refrigerator elsewhere when the run had no room for it."""
     modules = ["counter"]
     if chance(pl, 0.9):
         modules.insert(int(pl.rng.integers(0, 2)), "oven")
@@ -218,6 +244,11 @@ def kitchen(pl: RoomPlacer) -> None:
         pl.maybe_on_top(c, {"cup": 0.5, "bottle": 0.5, "small_plant": 0.1, "vase": 0.05}, 3)
     if "refrigerator" not in placed and chance(pl, 0.5):
         pl.against_wall("refrigerator")
+
+
+def kitchen(pl: RoomPlacer) -> None:
+    """The kitchen run, and in a kitchen over 10 m^2 a small table with chairs (35 %)."""
+    kitchen_run(pl)
     if (pl.x1 - pl.x0) * (pl.y1 - pl.y0) > 10 and chance(pl, 0.35):
         dining_set(pl, ((pl.x0 + pl.x1) / 2, (pl.y0 + pl.y1) / 2), 1.3, 0.7)
 
@@ -236,18 +267,7 @@ def dining_room(pl: RoomPlacer) -> None:
 
 
 def bedroom(pl: RoomPlacer) -> None:
-    bed = pl.against_wall("bed", jitter_m=0.5) if chance(pl, 0.97) else None
-    if bed is not None:
-        b = pl.objects[bed]
-        side = side_of(b)
-        along = along_wall(b, side)
-        for sign in (-1, 1):
-            if chance(pl, 0.75):
-                ns_size = sample_size("nightstand", pl.rng)
-                a = along + sign * (b.size_m[0] / 2 + ns_size[0] / 2 + 0.05)
-                ns = pl.against_wall("nightstand", side, a, ns_size, jitter_m=0.02)
-                if ns is not None:
-                    pl.maybe_on_top(ns, {"book": 0.35, "clock": 0.3, "cup": 0.15, "bottle": 0.1, "small_plant": 0.1}, 1)
+    bed_with_nightstands(pl, {"book": 0.35, "clock": 0.3, "cup": 0.15, "bottle": 0.1, "small_plant": 0.1})
     if chance(pl, 0.6):
         pl.against_wall("wardrobe")
     if chance(pl, 0.35):

@@ -26,15 +26,17 @@ from datagen.world.furnish import (
     FurnishConfig,
     along_wall,
     bathroom,
+    bed_with_nightstands,
     chance,
+    coffee_table,
     desk_set,
     dining_set,
+    kitchen_run,
     run_along_walls,
     shelf,
     side_of,
 )
 from datagen.world.furnish import office as _office
-from datagen.world.furniture import sample_size
 from datagen.world.placement import OPPOSITE, RoomPlacer
 from datagen.world.scene import SceneObject
 
@@ -73,14 +75,8 @@ def living_room(pl: RoomPlacer, eat_in: bool = False) -> None:
     """The couch facing the tv, a coffee table, an armchair now and then, the house's
     plants; a dining table only in a house without a dining room (`eat_in`)."""
     couch = _couch_facing_tv(pl, 0.92, 0.9, 0.6)
-    if couch is not None and chance(pl, 0.6):  # coffee table in front of the couch
-        c = pl.objects[couch]
-        rot = np.deg2rad(c.yaw_deg)
-        off = c.size_m[1] / 2 + 0.45
-        center = (c.position_m[0] - np.sin(rot) * off, c.position_m[1] + np.cos(rot) * off)
-        ct = pl.anywhere("coffee_table", None, center, 0.1, c.yaw_deg, margin_m=0.3)
-        if ct is not None:
-            pl.maybe_on_top(ct, {"vase": 0.3, "cup": 0.3, "book": 0.3, "bottle": 0.1}, 2)
+    if couch is not None and chance(pl, 0.6):
+        coffee_table(pl, couch, {"vase": 0.3, "cup": 0.3, "book": 0.3, "bottle": 0.1})
     if chance(pl, 0.04):
         pl.against_wall("armchair")
     if chance(pl, 0.6):
@@ -100,20 +96,7 @@ def living_room(pl: RoomPlacer, eat_in: bool = False) -> None:
 def kitchen(pl: RoomPlacer, eat_in: bool = False) -> None:
     """The small world's kitchen run (counters, oven, refrigerator, sink); its table and
     chairs only in a house without a dining room (`eat_in`)."""
-    modules = ["counter"]
-    if chance(pl, 0.9):
-        modules.insert(int(pl.rng.integers(0, 2)), "oven")
-        modules.append("counter")
-    if chance(pl, 0.9):
-        modules.insert(0 if chance(pl, 0.5) else len(modules), "refrigerator")
-    placed = run_along_walls(pl, modules)
-    counters = [o.object_id for o in pl.objects if o.kind == "counter" and o.room_id == pl.room_id]
-    if counters and chance(pl, 0.92):
-        pl.on_top(counters[0], "kitchen_sink")
-    for c in counters:
-        pl.maybe_on_top(c, {"cup": 0.5, "bottle": 0.5, "small_plant": 0.1, "vase": 0.05}, 3)
-    if "refrigerator" not in placed and chance(pl, 0.5):
-        pl.against_wall("refrigerator")
+    kitchen_run(pl)
     if eat_in and (pl.x1 - pl.x0) * (pl.y1 - pl.y0) > 10 and chance(pl, 0.6):
         dining_set(pl, ((pl.x0 + pl.x1) / 2, (pl.y0 + pl.y1) / 2), 1.3, 0.7)
 
@@ -148,13 +131,7 @@ def dining_room_fitted(pl: RoomPlacer) -> None:
 def family_room(pl: RoomPlacer) -> None:
     couch = _couch_facing_tv(pl, 0.35, 0.35, 0.5)
     if couch is not None and chance(pl, 0.5):
-        c = pl.objects[couch]
-        rot = np.deg2rad(c.yaw_deg)
-        off = c.size_m[1] / 2 + 0.45
-        center = (c.position_m[0] - np.sin(rot) * off, c.position_m[1] + np.cos(rot) * off)
-        ct = pl.anywhere("coffee_table", None, center, 0.1, c.yaw_deg, margin_m=0.3)
-        if ct is not None:
-            pl.maybe_on_top(ct, {"book": 0.3, "cup": 0.3, "vase": 0.2}, 2)
+        coffee_table(pl, couch, {"book": 0.3, "cup": 0.3, "vase": 0.2})
     if chance(pl, 0.04):
         pl.against_wall("armchair")
     if chance(pl, 0.5):
@@ -169,18 +146,7 @@ def family_room(pl: RoomPlacer) -> None:
 
 def bedroom(pl: RoomPlacer) -> None:
     """A bed with nightstands, storage, rarely a desk, a plant or a screen."""
-    bed = pl.against_wall("bed", jitter_m=0.5) if chance(pl, 0.97) else None
-    if bed is not None:
-        b = pl.objects[bed]
-        side = side_of(b)
-        along = along_wall(b, side)
-        for sign in (-1, 1):
-            if chance(pl, 0.75):
-                ns_size = sample_size("nightstand", pl.rng)
-                a = along + sign * (b.size_m[0] / 2 + ns_size[0] / 2 + 0.05)
-                ns = pl.against_wall("nightstand", side, a, ns_size, jitter_m=0.02)
-                if ns is not None:
-                    pl.maybe_on_top(ns, {"book": 0.35, "clock": 0.3, "cup": 0.15, "bottle": 0.1}, 1)
+    bed_with_nightstands(pl, {"book": 0.35, "clock": 0.3, "cup": 0.15, "bottle": 0.1})
     if chance(pl, 0.5):
         pl.against_wall("wardrobe")
     if chance(pl, 0.35):
@@ -213,9 +179,7 @@ def closet(pl: RoomPlacer) -> None:
     """Shelves and a wardrobe along the walls, boxes, a few small things on the boards."""
     for p in (0.8, 0.4):
         if chance(pl, p):
-            s = pl.against_wall("shelf")
-            if s is not None:
-                pl.maybe_on_top(s, SMALL_IN_STORAGE, 2)
+            shelf(pl, items=SMALL_IN_STORAGE, most=2)
     if chance(pl, 0.3):
         pl.against_wall("wardrobe")
     if chance(pl, 0.3):
@@ -248,9 +212,7 @@ def laundry(pl: RoomPlacer) -> None:
         if cab is not None:
             pl.maybe_on_top(cab, {"bottle": 0.4}, 2)
     if chance(pl, 0.3):
-        s = pl.against_wall("shelf")
-        if s is not None:
-            pl.maybe_on_top(s, {"bottle": 0.5, "book": 0.1}, 2)
+        shelf(pl, items={"bottle": 0.5, "book": 0.1}, most=2)
 
 
 def entryway(pl: RoomPlacer) -> None:
@@ -272,9 +234,7 @@ def entryway(pl: RoomPlacer) -> None:
 def utility_room(pl: RoomPlacer) -> None:
     """Storage: shelves with bottles and boxes, a cabinet."""
     if chance(pl, 0.8):
-        s = pl.against_wall("shelf")
-        if s is not None:
-            pl.maybe_on_top(s, {"bottle": 0.5, "book": 0.2}, 2)
+        shelf(pl, items={"bottle": 0.5, "book": 0.2}, most=2)
     for _ in range(int(pl.rng.integers(0, 3))):
         pl.in_corner("storage_box")
     if chance(pl, 0.4):
@@ -286,9 +246,7 @@ def garage(pl: RoomPlacer) -> None:
     floor for a car, no target."""
     for p in (0.9, 0.5, 0.3):
         if chance(pl, p):
-            s = pl.against_wall("shelf")
-            if s is not None:
-                pl.maybe_on_top(s, {"bottle": 0.5, "book": 0.1, "cup": 0.1}, 2)
+            shelf(pl, items={"bottle": 0.5, "book": 0.1, "cup": 0.1}, most=2)
     if chance(pl, 0.5):
         bench = pl.against_wall("counter", size_m=(float(pl.rng.uniform(1.2, 2.0)), 0.6, 0.9))
         if bench is not None:
