@@ -825,3 +825,29 @@ def test_value_smoothing_reaches_the_goal_choice(house, episodes):
         assert np.array_equal(np.isinf(got), np.isinf(want)) and np.allclose(got[np.isfinite(got)], want[np.isfinite(want)])
         if smoothed:
             assert not np.allclose(np.where(np.isfinite(raw), raw, 0), np.where(np.isfinite(got), got, 0))
+
+
+def test_the_distance_map_holds_only_the_latest_windows_prediction(house, episodes):
+    """Each prediction clears the window the last one wrote and writes its own: outside the
+    current prediction's window the goal's distance is inf and `far` is set, as if the map
+    had been cleared whole, across the window's moves (every 25 steps)."""
+    suite, eps = episodes
+    nav = Navigator(NavigatorConfig(strategy="oracle"), OracleDistance(house.gt, house.td.grid))
+    sim = gt_sim(house)
+    spec = eps[0]
+    nav.reset(spec.goal)
+    obs = sim.reset(Pose(*spec.start))
+    origins = set()
+    n = nav.mapper.config.local_size_cells
+    for _ in range(120):
+        action = nav.act(obs)
+        if nav.prediction is not None:
+            r0, c0 = nav.prediction_origin_rc
+            origins.add((r0, c0))
+            outside = np.ones(nav._value.shape, bool)
+            outside[r0 : r0 + n, c0 : c0 + n] = False
+            assert np.isinf(nav._value[outside]).all() and nav._far[outside].all()
+        if action == STOP:
+            break
+        obs = sim.step(action)
+    assert len(origins) >= 2  # the window moved between predictions

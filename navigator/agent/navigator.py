@@ -206,12 +206,14 @@ class Navigator:
     def _predict(self) -> None:
         self._prediction_due = False
         self.prediction_step = self.step
+        n = self.mapper.config.local_size_cells
+        if self.prediction is not None:  # only the last prediction's window holds values: clear it
+            p0, q0 = self.prediction_origin_rc
+            self._value[p0 : p0 + n, q0 : q0 + n] = np.inf
+            self._far[p0 : p0 + n, q0 : q0 + n] = True
         self.prediction = self.distance.predict(self.model_input(), self.mapper.local_grid)
         self.prediction_origin_rc = r0, c0 = self.mapper.local_origin_rc
         t = target_index(self.goal_category)
-        n = self.mapper.config.local_size_cells
-        self._value.fill(np.inf)
-        self._far.fill(True)
         value = self.prediction.target_value_m(t)
         if self.config.value_smoothing_m > 0 and self.config.strategy != "oracle":  # the Oracle stays the true distance
             value = smooth_value(value, self.config.value_smoothing_m / self.config.planner.cell_size_m)
