@@ -83,7 +83,7 @@ from datagen.world.scans import load_scan
 from datagen.world.scene import Scene
 from datagen.world.simulator import SimConfig, Simulator
 from datagen.world.topdown import TopDownMaps, compute_topdown
-from datagen.world.worlds import DEFAULT_WORLD, WORLDS, global_map_cells, world_config
+from datagen.world.worlds import DEFAULT_WORLD, WORLDS, global_map_cells, unknown_world, world_config
 
 GT_TARGETS = ("findable", "all")
 
@@ -115,7 +115,7 @@ class DataGenConfig:
 
     def __post_init__(self) -> None:
         check_field_types(self)  # types first, so that no comparison below meets a None or a str
-        require(self.world in WORLDS, "world", self.world, f"unknown world {self.world!r}; expected one of {list(WORLDS)}")
+        require(self.world in WORLDS, "world", self.world, unknown_world(self.world))
         require(not self.scenes_dir or self.world == DEFAULT_WORLD, "world", self.world,
                 f"world names the procedural houses; with scenes_dir ({self.scenes_dir}) leave it at {DEFAULT_WORLD!r}, got {self.world!r}")
         require(self.split in SPLIT_SEEDS, "split", self.split, f"split must be one of {list(SPLIT_SEEDS)}, got {self.split!r}")

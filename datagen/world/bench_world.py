@@ -17,7 +17,7 @@ from datagen.stage_cli import save_results, stage_parser
 from datagen.world.geodesic import target_distance_maps
 from datagen.world.houses import generate_house, house_seed
 from datagen.world.topdown import GridSpec, compute_topdown
-from datagen.world.worlds import DEFAULT_WORLD, WORLDS, world_config
+from datagen.world.worlds import DEFAULT_WORLD, WORLDS, unknown_world, world_config
 
 
 def _best_of(fn, repeats: int) -> tuple[float, object]:
@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     ap.add_argument("--out", type=str, default="data/bench/world", help="folder of results.json and config.yaml")
     args = ap.parse_args(argv)
     if args.world not in WORLDS:
-        ap.error(f"--world: unknown world {args.world!r}; expected one of {list(WORLDS)}")
+        ap.error(f"--world: {unknown_world(args.world)}")
     if args.houses < 1 or args.repeats < 1:
         ap.error(f"--houses and --repeats must be >= 1, got {args.houses}, {args.repeats}")
     world = world_config(args.world)

@@ -32,7 +32,7 @@ from datagen.world.geodesic import distance_map, target_sources  # noqa: E402
 from datagen.world.scene import Scene  # noqa: E402
 from datagen.world.stats import outline_kind  # noqa: E402
 from datagen.world.topdown import TopDownMaps  # noqa: E402
-from datagen.world.worlds import DEFAULT_WORLD, WORLDS, world_config  # noqa: E402
+from datagen.world.worlds import DEFAULT_WORLD, WORLDS, unknown_world, world_config  # noqa: E402
 
 # Large furniture first, small objects last so that they stay visible on top.
 _DRAW_ORDER = [6, 3, 1, 9, 7, 4, 8, 0, 2, 5, 10, 11, 12, 13, 14]
@@ -200,7 +200,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     ap.add_argument("--out", type=str, default="data/figures", help="folder of the PNGs (and config.yaml)")
     args = ap.parse_args(argv)
     if args.world not in WORLDS:
-        ap.error(f"--world: unknown world {args.world!r}; expected one of {list(WORLDS)}")
+        ap.error(f"--world: {unknown_world(args.world)}")
     if args.count < 1:
         ap.error(f"--count must be >= 1, got {args.count}")
     try:

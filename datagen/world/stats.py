@@ -29,7 +29,7 @@ from datagen.world.categories import SEMANTIC_CATEGORIES, TARGET_CATEGORIES
 from datagen.world.houses import SPLIT_SEEDS, generate_house_with_topdown, house_seed
 from datagen.world.scene import Scene, SceneObject
 from datagen.world.topdown import TopDownMaps
-from datagen.world.worlds import DEFAULT_WORLD, WORLDS, world_config
+from datagen.world.worlds import DEFAULT_WORLD, WORLDS, unknown_world, world_config
 
 SMALL = ("cup", "bottle", "book", "vase", "clock")
 # Room-type pairs that a zoned plan joins on purpose (sorted names, as adjacency_lift keys them)
@@ -358,7 +358,7 @@ def parser(prog: str | None = None, doc: str | None = __doc__):
 def check_args(ap, args) -> None:
     """The parser's error for an unknown world or a bad house count (before any house is made)."""
     if args.world not in WORLDS:
-        ap.error(f"--world: unknown world {args.world!r}; expected one of {list(WORLDS)}")
+        ap.error(f"--world: {unknown_world(args.world)}")
     if args.houses < 1:
         ap.error(f"--houses must be >= 1, got {args.houses}")
 

@@ -74,10 +74,16 @@ WORLDS: dict[str, HouseConfig] = {
 DEFAULT_WORLD = "small"
 
 
+def unknown_world(name: str, flag: str = "") -> str:
+    """The one message for a world name not in WORLDS, naming the known ones (and the
+    option that gave it, when `flag` is given)."""
+    return f"unknown world {name!r}{f' ({flag})' if flag else ''}; expected one of {list(WORLDS)}"
+
+
 def world_config(name: str) -> HouseConfig:
     """The HouseConfig of a named world; a clear error naming the known ones."""
     if name not in WORLDS:
-        raise ValueError(f"unknown world {name!r}; expected one of {list(WORLDS)}")
+        raise ValueError(unknown_world(name))
     return WORLDS[name]
 
 

@@ -51,7 +51,7 @@ from datagen.world.geodesic import findable_ids, target_distance_maps
 from datagen.world.houses import SPLIT_SEEDS, generate_house_with_topdown, house_seed
 from datagen.world.scene import Scene
 from datagen.world.topdown import TopDownMaps
-from datagen.world.worlds import DEFAULT_WORLD, WORLDS, world_config
+from datagen.world.worlds import DEFAULT_WORLD, WORLDS, unknown_world, world_config
 
 MAX_EPISODES_PER_HOUSE = 100  # episode_id = house_seed * 100 + index in the house
 
@@ -78,7 +78,7 @@ class SuiteConfig:
 
     def __post_init__(self) -> None:
         check_field_types(self)  # FieldError naming the field: a bool is no int, NaN no number
-        require(self.world in WORLDS, "world", self.world, f"unknown world {self.world!r} (--world); expected one of {list(WORLDS)}")
+        require(self.world in WORLDS, "world", self.world, unknown_world(self.world, "--world"))
         require(self.split in SPLIT_SEEDS, "split", self.split, f"unknown split {self.split!r}; expected one of {list(SPLIT_SEEDS)}")
         require(self.split != "train", "split", self.split,
                 "episodes on training houses would not measure unseen environments; use 'test' or 'val'")
