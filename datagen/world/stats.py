@@ -316,14 +316,21 @@ def _num(v) -> str:
     return "     -" if v is None or (isinstance(v, float) and np.isnan(v)) else f"{v:6.2f}"
 
 
+DIST_COLUMNS = ("mean", "min", "p10", "median", "p90", "max")
+
+
+def dist_head(width: int = 30) -> str:
+    """The header line over `dist_row`s."""
+    return f"{'':{width}s} " + " ".join(f"{k:>6s}" for k in DIST_COLUMNS)
+
+
 def dist_row(name: str, d: Mapping, width: int = 30) -> str:
-    return f"{name:{width}s} " + " ".join(_num(d.get(k)) for k in ("mean", "min", "p10", "median", "p90", "max"))
+    return f"{name:{width}s} " + " ".join(_num(d.get(k)) for k in DIST_COLUMNS)
 
 
 def report(res: Mapping) -> str:
     """The printed table of `measure`'s numbers."""
-    head = f"{'':30s} {'mean':>6s} {'min':>6s} {'p10':>6s} {'median':>6s} {'p90':>6s} {'max':>6s}"
-    lines = [f"world {res['world']!r}, split {res['split']}, {res['houses']} houses", head]
+    lines = [f"world {res['world']!r}, split {res['split']}, {res['houses']} houses", dist_head()]
     for key in ("rooms_per_house", "floor_area_m2_per_house", "traversable_m2_per_house", "footprint_long_m", "footprint_short_m"):
         lines.append(dist_row(key, res[key]))
     lines.append("outline kinds: " + ", ".join(f"{k} {v:.2f}" for k, v in res["outline_kinds"].items()))
@@ -332,7 +339,7 @@ def report(res: Mapping) -> str:
         a = v["area_m2"]
         lines.append(f"{t:30s} {v['rooms_per_house']:11.2f} {v['houses_with']:6.2f} {v['floor_share']:6.2f}  "
                      + " ".join(_num(a.get(k)) for k in ("mean", "p10", "median", "p90")))
-    lines += ["", f"objects per house{'':13s}" + head[30:] + " houses_with"]
+    lines += ["", f"objects per house{'':13s}" + dist_head()[30:] + " houses_with"]
     for c, d in res["objects_per_house"].items():
         lines.append(dist_row(c, d) + ("" if "houses_with" not in d else f" {d['houses_with']:6.2f}"))
     lines += ["", "zoned room-type pairs: openings, lift over independent placement (-: a type absent)"]

@@ -165,9 +165,8 @@ def episode_stats(suite: SuiteConfig, nav: NavigatorConfig | None = None, progre
 
 def report(res: dict) -> str:
     """The printed table of `episode_stats`' numbers."""
-    head = f"{'':30s} {'mean':>6s} {'min':>6s} {'p10':>6s} {'median':>6s} {'p90':>6s} {'max':>6s}"
     lines = [f"episodes: world {res['world']!r}, split {res['split']}, houses {res['first_house']}.."
-             f"{res['first_house'] + res['houses'] - 1}, {res['episodes']} episodes", head,
+             f"{res['first_house'] + res['houses'] - 1}, {res['episodes']} episodes", world_stats.dist_head(),
              world_stats.dist_row("l = geodesic_m (SPL)", res["geodesic_m"]),
              world_stats.dist_row("geodesic / Euclidean", res["geodesic_over_euclidean"]),
              f"goals mapped after the look-around ({res['look_around_turns']} turns): {res['mapped_after_look_around']:.3f}",
