@@ -23,7 +23,7 @@ EXPORT      ?=
 EVAL_ARGS   ?=
 # make inspect: STORE= a store folder
 STORE       ?= data/datasets/default
-# make bench:  BENCH= world | data | train | nav | all
+# make bench:  BENCH= world | data | train | nav | semexp | all
 BENCH       ?= all
 # make draw / make demo
 SPLIT       ?= train
@@ -35,7 +35,7 @@ ABLATE_ARGS ?=
 yaml_of = $(if $(filter %.yaml %.yml,$(1)),$(1),$(2)/$(1).yaml)
 RUN := $(basename $(notdir $(lastword $(CONFIG))))
 
-.PHONY: help install lint test smoke demo data inspect train eval scan-report eval-scans ablate bench draw stats reproduce reproduce-mp3d clean clean-venv
+.PHONY: help install lint test smoke demo data inspect train train-semexp eval scan-report eval-scans ablate bench draw stats reproduce reproduce-mp3d clean clean-venv
 
 help:
 	@echo "make install     the environment in $(VENV) (CPU torch, the package editable, test and ray extras)"
@@ -46,11 +46,12 @@ help:
 	@echo "make data        a training store (DATA=$(DATA): datagen/configs/<name>.yaml or a YAML; WORKERS=$(WORKERS))"
 	@echo "make inspect     metadata, bin histograms and a PNG of samples of STORE=$(STORE)"
 	@echo "make train       train and export (CONFIG=$(CONFIG)) -> data/runs/<run>/, data/exports/<run>/ (<run>: the last YAML's name)"
+	@echo "make train-semexp  SemExp's PPO global policy (CONFIG_SEMEXP=$(CONFIG_SEMEXP); hours on a CPU; RESUME=1 goes on) -> data/runs/semexp/, data/exports/semexp/"
 	@echo "make eval        score the methods (SUITE=$(SUITE): navigator/configs/<name>.yaml or a YAML; EXPORT= default data/exports/shipped) -> the suite's out:, data/eval/<suite>/"
 	@echo "make scan-report  floors, areas, objects, unmapped labels, findable targets and PNGs of SCANS=DIR -> data/scan_report/"
 	@echo "make eval-scans  every method on every floor of the scans in SCANS=DIR -> data/eval/scans_<dir>/"
 	@echo "make ablate      the five partitions and the regression variant from CONFIG=$(CONFIG), one table -> data/ablate/"
-	@echo "make bench       benchmarks (BENCH=$(BENCH): world | data | train | nav | all) -> data/bench/"
+	@echo "make bench       benchmarks (BENCH=$(BENCH): world | data | train | nav | semexp | all) -> data/bench/"
 	@echo "make draw        draw one house (SPLIT=$(SPLIT), INDEX=$(INDEX), TARGET=$(TARGET)) -> $(OUT)/"
 	@echo "make stats       co-occurrence statistics over 200 procedural houses -> data/stats/"
 	@echo "make reproduce   the shipped export's recipe, one config chain (4.9 h on 2 cores) -> data/exports/context/"
@@ -106,6 +107,12 @@ inspect: $(STAMP)
 train: $(STAMP)
 	$(DISTNAV) train $(foreach c,$(CONFIG),--config $(c)) $(TRAIN_ARGS)
 	@echo "[train] run data/runs/$(RUN)/, export data/exports/$(RUN)/ (as the YAML's trainer.default_root_dir and export_dir say)"
+
+# SemExp's global policy (issue 23): stable-baselines3 PPO on the simulator; RESUME=1 goes on
+# from the run's latest checkpoint
+CONFIG_SEMEXP ?= navigator/rl/configs/semexp.yaml
+train-semexp: $(STAMP)
+	$(DISTNAV) train-semexp --config $(CONFIG_SEMEXP) $(if $(RESUME),--resume) $(TRAIN_ARGS)
 
 eval: $(STAMP)
 	$(DISTNAV) eval --config $(call yaml_of,$(SUITE),navigator/configs) $(if $(EXPORT),--export $(EXPORT)) --workers $(WORKERS) $(EVAL_ARGS)

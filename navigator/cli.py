@@ -7,7 +7,7 @@
     distnav eval --config navigator/configs/val.yaml --export data/exports/default
     distnav merge data/eval/h0_19 data/eval/h20_79 --out data/eval/h0_79   # disjoint eval runs
     distnav compare data/eval/mp3d data/eval/gen_small --out data/eval/generalisation   # runs side by side
-    distnav bench all                  # or: bench world | data | train | nav
+    distnav bench all                  # or: bench world | data | train | nav | semexp
 
 Every job but train reads its settings from flags and from YAML (`--config`, later files
 and flags override earlier ones), prints them with `--print_config`, and writes the
@@ -32,19 +32,21 @@ JOBS: dict[str, tuple[str, str]] = {
     "train": ("model.train.cli", "train the distance UNet (LightningCLI fit: --config YAML ...) and export it"),
     "train-doors": ("model.train.doors", "train DEF's door classifier on door-data stores (LightningCLI fit) and export it"),
     "train-ssc": ("model.train.completion", "train SSCExp's scene completion on the distance stores (LightningCLI fit) and export it"),
+    "train-semexp": ("navigator.rl.train", "train SemExp's global policy with stable-baselines3 PPO on the simulator and export it"),
     "door-metrics": ("model.door_net", "a door classifier's accuracy, precision and recall on door-data stores of held-out houses"),
     "export": ("model.train.export_ckpt", "export a training checkpoint as a navigator export, validated afresh"),
     "ablate": ("model.train.ablate", "the partition / regression ablation (table III): one run per variant, one table"),
     "eval": ("navigator.eval.evaluate", "score methods on ObjectNav episodes in held-out houses: SR, SPL, report"),
     "merge": ("navigator.eval.merge", "join the records of eval runs over disjoint houses (same settings) into one report"),
     "compare": ("navigator.eval.compare", "finished eval runs side by side (worlds, exports): one table of success, SPL, paired differences"),
-    "bench": ("", "benchmarks: bench world | data | train | nav | all"),
+    "bench": ("", "benchmarks: bench world | data | train | nav | semexp | all"),
 }
 BENCHES: dict[str, tuple[str, str]] = {
     "world": ("datagen.world.bench_world", "houses per second, top-down rasterisation, ground truth"),
     "data": ("datagen.dataset.bench_data", "data generation: per frame, samples/s, bytes per sample, worker scaling"),
     "train": ("model.train.bench_train", "training samples/s per precision and layout, inference latency"),
     "nav": ("navigator.eval.bench_nav", "navigator milliseconds per step per module (table IV)"),
+    "semexp": ("navigator.rl.bench_semexp", "SemExp training: environment and PPO frames per second"),
 }
 LIGHTNING_SUBCOMMANDS = ("fit", "validate", "test", "predict")
 
@@ -70,7 +72,7 @@ def bench(argv: list[str]) -> None:
     names = " | ".join([*BENCHES, "all"])
     if not argv or argv[0] in ("-h", "--help"):
         sys.stdout.write(_listing("Benchmarks (each writes data/bench/<name>/results.json and config.yaml):",
-                                  {**BENCHES, "all": ("", "all four in turn, with their defaults")},
+                                  {**BENCHES, "all": ("", "all of them in turn, with their defaults")},
                                   f"distnav bench {{{names}}} [--help] [options]"))
         return
     which, rest = argv[0], argv[1:]

@@ -18,7 +18,7 @@ from datagen.stage_cli import save_results, stage_parser
 from navigator import cli
 
 REPO = Path(__file__).resolve().parents[1]
-JOBS = ("data", "door-data", "inspect", "draw", "scan-report", "stats", "train", "train-doors", "train-ssc", "door-metrics", "export", "ablate", "eval", "merge", "compare", "bench")
+JOBS = ("data", "door-data", "inspect", "draw", "scan-report", "stats", "train", "train-doors", "train-ssc", "train-semexp", "door-metrics", "export", "ablate", "eval", "merge", "compare", "bench")
 # a tiny store: one house, one episode of 24 steps, a sample every 8: 3 samples
 TINY = {"num_shards": 1, "episodes_per_shard": 1, "steps_per_episode": 24, "sample_every_steps": 8}
 

@@ -4,9 +4,12 @@
 # a 309-cell field, model/network.py), since the larger houses ask for the wider view,
 # with nearest upsampling (13 % faster on this CPU than bilinear;
 # reports/2026-12-17-mp3d-data-and-speed.md).
-# 30,000 steps of batch 8 (240,000 samples, 0.9 of an epoch of the 270,000 training
-# samples; 10 % of the houses are held out for validation), a warm-up of 200 steps and a
-# cosine from 1e-3 down to 5 %. On this 2-core CPU it runs for hours: it checkpoints every
+# 6,000 steps of batch 8 (48,000 samples, 0.18 of an epoch of the 270,000 training samples;
+# 10 % of the houses are held out for validation), a warm-up of 200 steps and a cosine from
+# 1e-3 down to 5 %: what 2 CPU cores give in a working session (about 1.5 steps/s). The
+# mp3d export's first 2,000 steps ran under a 30,000-step cosine (the plan before it was
+# cut), the rest under this one (reports/2026-12-17-mp3d-model-and-suite.md). More steps
+# are the first thing to try with more compute: the data support far more. It checkpoints every
 # validation (every 1,000 steps), and a killed run resumes from its last.ckpt (a run that
 # ends on the max_time guard exports what it has):
 #   distnav train --config model/configs/mp3d.yaml                      # = make train CONFIG=model/configs/mp3d.yaml
@@ -19,7 +22,7 @@ trainer:
   devices: 1
   precision: bf16-mixed
   max_epochs: 2
-  max_steps: 30000
+  max_steps: 6000
   max_time: "00:12:00:00"   # a guard over resumed runs too; the cosine schedule ends at max_steps
   log_every_n_steps: 50
   val_check_interval: 1000  # train batches between validations (and checkpoints)

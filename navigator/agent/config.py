@@ -15,13 +15,16 @@ from navigator.agent.distance import BIN_VALUES
 from navigator.agent.observation import ObservationConfig
 from navigator.agent.stall import StallConfig
 
-NAV_STRATEGIES = ("pp", "cf", "def", "oracle", "random", "frontier")
+NAV_STRATEGIES = ("pp", "cf", "def", "oracle", "random", "frontier", "semexp")
 
 
 @dataclass(frozen=True)
 class NavigatorConfig:
     strategy: str = "cf"
     predict_every_steps: int = 1
+    # strategy "semexp": SemExp's global policy sets a long-term goal this often (its
+    # num_local_steps, 25), from the first step after the look-around (navigator/agent/semexp.py)
+    semexp_every_steps: int = 25
     bin_value: str = "expected"  # "expected" or "midpoint" (see navigator/agent/distance.py)
     # The goal's predicted distance smoothed with a Gaussian of this sigma before the
     # argmin (navigator.agent.distance.smooth_value), so that a region of low values wins over
@@ -101,8 +104,8 @@ class NavigatorConfig:
             raise ValueError(f"bin_value must be one of {BIN_VALUES}, got {self.bin_value!r}")
         if self.verify_max_misses < 0:
             raise ValueError(f"verify_max_misses must be >= 0, got {self.verify_max_misses}")
-        if self.predict_every_steps < 1 or self.min_target_cells < 1 or self.target_min_votes < 1:
-            raise ValueError("predict_every_steps, min_target_cells and target_min_votes must be >= 1")
+        if self.predict_every_steps < 1 or self.min_target_cells < 1 or self.target_min_votes < 1 or self.semexp_every_steps < 1:
+            raise ValueError("predict_every_steps, semexp_every_steps, min_target_cells and target_min_votes must be >= 1")
         if not 0 <= self.value_smoothing_m < math.inf:
             raise ValueError(f"value_smoothing_m must be >= 0 and finite, got {self.value_smoothing_m}")
         if self.look_around_turns < 0:

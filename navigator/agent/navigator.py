@@ -59,6 +59,7 @@ from navigator.agent.doors import DoorClassifier
 from navigator.agent.map_override import MapOverride
 from navigator.agent.observation import check_pose_in_map, parse_observation
 from navigator.agent.record import StageClock, StepRecord, read_only
+from navigator.agent.semexp import GoalPolicy, SemExpInput, goal_cell, nearest_reachable, semexp_input, stamp_location
 from navigator.agent.stall import StallMonitor
 from navigator.agent.strategies import select_goal
 from navigator.agent.targets import (
@@ -76,13 +77,16 @@ _MODEL_STRATEGIES = ("pp", "cf", "def", "oracle")
 
 class Navigator:
     def __init__(self, config: NavigatorConfig | None = None, distance: DistanceSource | None = None, door_classifier: DoorClassifier | None = None,
-                 map_override: MapOverride | None = None):
+                 map_override: MapOverride | None = None, goal_policy: GoalPolicy | None = None):
         self.config = cfg = config or NavigatorConfig()
         if cfg.strategy in _MODEL_STRATEGIES and distance is None:
             raise ValueError(f"strategy {cfg.strategy!r} needs a distance source (an export, or the ground truth for 'oracle')")
         if cfg.strategy == "def" and door_classifier is None:
             raise ValueError("strategy 'def' needs a door classifier (navigator.agent.doors)")
         self.distance, self.door_classifier = distance, door_classifier
+        # strategy "semexp": asked for a long-term goal every semexp_every_steps; None: the
+        # caller gives each one (set_long_term_goal, as the training environment does)
+        self.goal_policy = goal_policy
         self.map_override = map_override  # the paper's -GT: the true map in the explored area
         # with the true map, every mapped category cell is the truth: no votes decide them
         self.map_is_truth = map_override is not None
@@ -125,6 +129,10 @@ class Navigator:
         self.collisions = 0
         self._record: StepRecord | None = None
         self._clock = StageClock()
+        self._observed: Pose | None = None  # the pose of a frame observe() took in, until decide()
+        self.long_term_goal_due = False  # SemExp: the global policy is asked at this step
+        self.long_term_goal_rc: tuple[int, int] | None = None  # SemExp: its goal (global map cell)
+        self._goal_substituted = False
 
     def _start(self, pose: Pose) -> None:
         cfg = self.config
@@ -142,12 +150,22 @@ class Navigator:
         self.band_votes = np.zeros(shape, np.uint16)  # frames with any band point here
         self._value = np.full(shape, np.inf, np.float32)
         self._far = np.ones(shape, bool)
+        self.visited = np.zeros(shape, bool)  # SemExp's past locations (5 x 5 blocks), strategy "semexp"
 
     def act(self, obs) -> int:
         """The action for this observation (see the module docstring); `record` then
-        describes the step."""
+        describes the step. The same as observe(obs) then decide()."""
+        self.observe(obs)
+        return self.decide()
+
+    def observe(self, obs) -> None:
+        """The first half of act(): the frame into the map. A caller that feeds SemExp's
+        long-term goals itself (navigator/rl/env.py) reads `long_term_goal_due` here, gives
+        the goal with set_long_term_goal(), then calls decide()."""
         if self.goal_category is None:
             raise RuntimeError("call reset(goal_category) before act()")
+        if self._observed is not None:
+            raise RuntimeError("observe() twice without decide()")
         cfg = self.config
         depth, labels, rgb, pose = parse_observation(obs, cfg.mapper.camera, cfg.observation)
         if self._last_pose is not None:  # the first pose centres the map
@@ -169,17 +187,60 @@ class Navigator:
             if self.map_override is not None:
                 self.map_override(self.mapper)
             self._vote(labels)
+        if cfg.strategy == "semexp":
+            stamp_location(self.visited, self.mapper.agent_cell(pose))
+            self.long_term_goal_due = self._semexp_step()
         if self.door_classifier is not None:
             self.door_prob = float(self.door_classifier(rgb, depth, pose))
         if self.distance is not None and self._prediction_step():
             self._prediction_due = True  # made where a goal is chosen (see _decide)
+        self._observed = pose
+
+    def decide(self) -> int:
+        """The second half of act(): the action for the frame observe() took in."""
+        pose = self._observed
+        if pose is None:
+            raise RuntimeError("decide() needs an observe() first")
+        clock = self._clock
+        if self.long_term_goal_due and self.goal_policy is not None:
+            with clock.timed("goal selection"):
+                self.set_long_term_goal(self.goal_policy(self.semexp_query()))
+        if self.long_term_goal_due:
+            raise RuntimeError(f"step {self.step}: SemExp's long-term goal is due: give a goal_policy, or call "
+                               "set_long_term_goal() between observe() and decide()")
         t0 = time.perf_counter()
         action = self._decide(pose)
         clock.add("planning", time.perf_counter() - t0 - clock.get("distance prediction") - clock.get("goal selection"))
         self._record = self._make_record(action, pose)
         self.step += 1
         self._last_action, self._last_pose = action, pose
+        self._observed = None
         return action
+
+    # -- SemExp's long-term goal (strategy "semexp", navigator/agent/semexp.py) ---------
+    def _semexp_step(self) -> bool:
+        """Whether the global policy is asked at this step: every semexp_every_steps from
+        the first step after the look-around (SemExp: every 25 steps)."""
+        k = self.step - self.config.look_around_turns
+        return k >= 0 and k % self.config.semexp_every_steps == 0
+
+    def semexp_query(self) -> SemExpInput:
+        """What the global policy reads now (after observe())."""
+        if self._observed is None:
+            raise RuntimeError("semexp_query() reads the map of an observed frame: call it between observe() and decide()")
+        return semexp_input(self.mapper, self.visited, self._observed, target_index(self.goal_category))
+
+    def set_long_term_goal(self, action, query: SemExpInput | None = None) -> tuple[int, int]:
+        """The policy's pre-sigmoid action as the long-term goal, in the window of `query`
+        (default: the query of this step); returns the goal's global map cell."""
+        query = query or self.semexp_query()
+        n = query.maps.shape[-1]
+        r, c = goal_cell(action, n)
+        self.long_term_goal_rc = (r + query.origin_rc[0], c + query.origin_rc[1])
+        self._goal_substituted = False  # see _semexp_act
+        self.long_term_goal_due = False
+        self.planner.reset_goal()
+        return self.long_term_goal_rc
 
     @property
     def record(self) -> StepRecord | None:
@@ -347,6 +408,8 @@ class Navigator:
         if strategy == "frontier":
             self.mode = "frontier"
             return self.frontier.act(xo)
+        if strategy == "semexp":
+            return self._semexp_act(obstacle, explored, rc, hd)
         if strategy == "random":
             self.mode = "random"
             return self.random.act(xo)
@@ -385,6 +448,33 @@ class Navigator:
             self._done(self.goal_rc)  # reached (STOP) or failed: rule the spot out, choose again
         self.mode = "random"
         return TURN_LEFT
+
+    def _semexp_act(self, obstacle: np.ndarray, explored: np.ndarray, rc, hd: float) -> int:
+        """Towards SemExp's long-term goal. A goal the planner cannot reach (in or behind
+        an obstacle, or beyond the planning domain) gives way, once, to the reachable cell
+        nearest to it (SemExp's planner, too, descends its field as near to the goal as the
+        free space lets it). Once the goal is reached, or nothing brings the agent nearer,
+        turn in place until the policy's next goal (SemExp's agent has nothing better to do)."""
+        self.mode = "semexp"
+        for _ in range(2):
+            if self.long_term_goal_rc is None:
+                break
+            goal = np.zeros_like(obstacle)
+            goal[self.long_term_goal_rc] = True
+            res = self.planner.plan(obstacle, explored, goal, rc, hd, explored_box=self.mapper.explored_box)
+            if res.reachable and not res.failed and res.action != STOP:
+                return res.action
+            self.planner.reset_goal()
+            reached = res.reachable and res.action == STOP
+            self.long_term_goal_rc = None if reached or self._goal_substituted else self._nearest_reachable(obstacle, explored, rc)
+            self._goal_substituted = True
+        self.long_term_goal_rc = None
+        self.mode = "semexp wait"
+        return TURN_LEFT
+
+    def _nearest_reachable(self, obstacle: np.ndarray, explored: np.ndarray, rc) -> tuple[int, int] | None:
+        reach = self.planner.distance_from_agent(obstacle, explored, rc, explored_box=self.mapper.explored_box)
+        return nearest_reachable(reach, self.long_term_goal_rc, rc, self.config.planner.stop_radius_m + self.config.planner.cell_size_m)
 
     def _blocked_near(self, target: np.ndarray, rc) -> bool:
         """After a blocked step of the target approach: whether it was taken within

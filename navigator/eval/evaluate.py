@@ -80,10 +80,13 @@ def _check_exports(cfg: EvalConfig) -> dict[str, dict]:
         out[f] = export_entry(f, ec.partition_m, ec.provenance)
     from model.completion import load_completion_export
     from model.door_net import load_door_export
+    from model.semexp_net import load_semexp_export
 
-    # the SSCExp rows' scene completion and the Ours-DEF rows' door classifier, by their digests
+    # the SSCExp rows' scene completion, the Ours-DEF rows' door classifier and the SemExp
+    # rows' policy, by their digests
     for folder, kind, load in ((cfg.ssc_export if "SSCExp" in cfg.methods else "", "scene completion", load_completion_export),
-                               (cfg.door_export, "door classifier", load_door_export)):
+                               (cfg.door_export, "door classifier", load_door_export),
+                               (cfg.semexp_export if "SemExp" in cfg.methods else "", "SemExp policy", load_semexp_export)):
         if folder:
             _, doc = load(folder)
             out[folder] = {"kind": kind, "weights_sha256": doc["weights_sha256"], "provenance": doc.get("provenance", {})}
@@ -289,6 +292,7 @@ def parser(prog: str | None = None):
                          "ground-truth semantic map in the explored area); gt: the -GTsensor rows (ground-truth frames through the mapper)")
     ap.add_argument("--ablation", nargs="*", default=[], help="export folders: Ours-CF (detector) with each, table III")
     ap.add_argument("--ssc-export", default="", help="a `distnav train-ssc` export: the SSCExp rows' scene completion")
+    ap.add_argument("--semexp-export", default="", help="a `distnav train-semexp` export: the SemExp rows' global policy")
     ap.add_argument("--door-export", default="", help="a `distnav train-doors` export: Ours-DEF's door classifier (default: the "
                                                       "world's door masks); add Ours-DEF-oracle to --methods to compare")
     nav, stall = NavigatorConfig(), NavigatorConfig().stall
@@ -328,7 +332,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
         cfg = EvalConfig(export=a.export, out=a.out, suite=suite, methods=tuple(a.methods), semantics=tuple(a.semantics),
                          ablation=tuple(a.ablation), workers=a.workers, figures=a.figures, navigator=nav,
                          figure_episodes=tuple(a.figure_episodes), figure_methods=tuple(a.figure_methods), door_export=a.door_export,
-                         ssc_export=a.ssc_export)
+                         ssc_export=a.ssc_export, semexp_export=a.semexp_export)
     except ValueError as e:
         ap.error(str(e))
     try:

@@ -124,7 +124,7 @@ def settings_of(cfg: EvalConfig) -> dict:
         d.pop(k)
     if not d["suite"]["scenes_dir"]:  # procedural suites read as they did before scans could be scored
         d["suite"].pop("scenes_dir")
-    for key in ("door_export", "ssc_export"):  # and runs without these models as before they existed
+    for key in ("door_export", "ssc_export", "semexp_export"):  # and runs without these models as before they existed
         if not d[key]:
             d.pop(key)
     return normalized(d)
@@ -187,6 +187,11 @@ def comparable(identity: Mapping[str, Any], for_merge: bool = False) -> dict:
     full = identity.get("settings", {})
     ours = any(str(m).startswith("Ours") for m in full.get("methods", ()))
     s = {k: v for k, v in full.items() if ours or k != "export"}
+    nav = s.get("navigator")
+    if isinstance(nav, Mapping) and "SemExp" not in full.get("methods", ()):
+        # SemExp's goal interval (issue 23) matters to the SemExp rows alone: runs without
+        # them compare as before it existed
+        s["navigator"] = {k: v for k, v in nav.items() if k != "semexp_every_steps"}
     out = {**identity, "settings": s}
     if not for_merge:
         return out

@@ -42,6 +42,7 @@ from navigator.agent.config import NavigatorConfig
 from navigator.agent.distance import CompletionDistance, ModelDistance
 from navigator.agent.doors import LearnedDoorClassifier
 from navigator.agent.navigator import Navigator
+from navigator.agent.semexp import LearnedGoalPolicy
 from navigator.eval.episodes import EpisodeSpec, SuiteConfig, findable_distance_maps, load_suite_house
 from navigator.eval.figures import step_frame
 from navigator.eval.metrics import SPL, DistanceConfusion, Episode, StepTiming, Success
@@ -52,10 +53,11 @@ METHODS: dict[str, str] = {
     "RandomExp": "random", "FrontierExp": "frontier", "Ours-PP": "pp", "Ours-CF": "cf", "Ours-DEF": "def", "Oracle": "oracle",
     "Ours-DEF-oracle": "def",  # DEF with the world's door masks, beside Ours-DEF's learned classifier
     "SSCExp": "cf",  # CF on the distance to the completed map's goal cells (--ssc-export; distance.CompletionDistance)
+    "SemExp": "semexp",  # SemExp's PPO global policy (--semexp-export; navigator/agent/semexp.py)
 }
 # the rows of table II by default; Ours-DEF-oracle is asked for beside a learned --door-export,
-# SSCExp with a scene-completion export
-DEFAULT_METHODS = tuple(m for m in METHODS if m not in ("Ours-DEF-oracle", "SSCExp"))
+# SSCExp with a scene-completion export, SemExp with a policy export
+DEFAULT_METHODS = tuple(m for m in METHODS if m not in ("Ours-DEF-oracle", "SSCExp", "SemExp"))
 # The semantics of a row: "detector" (the simulated detector's frames), "gt_map" (the paper's
 # "-GT": the map inside the explored area is the ground-truth semantic map,
 # oracles.OracleSemanticMap, on ground-truth frames) and "gt" (ground-truth per-pixel labels
@@ -86,6 +88,7 @@ class EvalConfig:
     navigator: NavigatorConfig = field(default_factory=NavigatorConfig)
     door_export: str = ""  # a `distnav train-doors` export: Ours-DEF's door classifier (empty: the door masks)
     ssc_export: str = ""  # a `distnav train-ssc` export: the SSCExp rows' scene completion
+    semexp_export: str = ""  # a `distnav train-semexp` export: the SemExp rows' global policy
 
     def __post_init__(self) -> None:
         bad = [m for m in self.methods if m not in METHODS]
@@ -98,6 +101,8 @@ class EvalConfig:
             raise ValueError(f"--door-export {self.door_export} is Ours-DEF's classifier, but Ours-DEF is not among the methods")
         if "SSCExp" in self.methods and not self.ssc_export:
             raise ValueError("--methods SSCExp needs --ssc-export (a distnav train-ssc export)")
+        if "SemExp" in self.methods and not self.semexp_export:
+            raise ValueError("--methods SemExp needs --semexp-export (a distnav train-semexp export)")
         bad = [s for s in self.semantics if s not in SEMANTICS]
         if bad:
             raise ValueError(f"unknown semantics {bad}; expected some of {list(SEMANTICS)}")
@@ -241,6 +246,7 @@ def _init_worker() -> None:
 # the learned models of a worker, each loaded once
 _completion = lru_cache(maxsize=None)(CompletionDistance.from_export)
 _door_model = lru_cache(maxsize=None)(LearnedDoorClassifier)
+_goal_policy = lru_cache(maxsize=None)(LearnedGoalPolicy)
 
 
 def _model(export: str, bin_value: str) -> ModelDistance:
@@ -255,7 +261,7 @@ def jobs(cfg: EvalConfig) -> list[tuple[str, str, str, str | None]]:
     out = []
     for sem in cfg.semantics:
         for m in cfg.methods:
-            export = cfg.export if m.startswith("Ours") else cfg.ssc_export if m == "SSCExp" else None
+            export = {"SSCExp": cfg.ssc_export, "SemExp": cfg.semexp_export}.get(m, cfg.export if m.startswith("Ours") else None)
             out.append((row_label(m, sem), METHODS[m], sem, export))
     for folder in cfg.ablation:
         out.append((f"CF[{Path(folder).parent.name or Path(folder).name}]", "cf", "detector", folder))
@@ -292,12 +298,15 @@ def iter_house(cfg: EvalConfig, house_seed: int, episodes: list[EpisodeSpec], fi
                 source = OracleDistance(target_gt, td.grid)
             elif label.startswith("SSCExp"):
                 source = _completion(export)
+            elif strategy == "semexp":
+                source = None
             else:
                 source = _model(export, ncfg.bin_value) if export is not None else None
             # Ours-DEF's rows take the learned classifier when there is one (it reads RGB), the rest the masks
             needs_rgb = learned is not None and label.startswith("Ours-DEF") and not label.startswith("Ours-DEF-oracle")
             door = learned if needs_rgb else doors
-            nav = Navigator(ncfg, source, door if strategy == "def" else None, truth_map if sem == "gt_map" else None)
+            nav = Navigator(ncfg, source, door if strategy == "def" else None, truth_map if sem == "gt_map" else None,
+                            _goal_policy(export) if strategy == "semexp" else None)
         conf_key = export if export is not None and sem == "detector" and label.startswith(("Ours", "CF[")) else None
         figure = label in cfg.figure_methods and spec.episode_id in figure_ids
         rng = np.random.default_rng(episode_seed(spec, label))

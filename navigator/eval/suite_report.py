@@ -57,8 +57,9 @@ def comparisons(methods: tuple[str, ...], semantics: tuple[str, ...]) -> list[tu
         out += [(row_label(m, sem), [row_label("RandomExp", sem)]) for m in ("Ours-PP", "Ours-DEF", "Oracle") if {m, "RandomExp"} <= ran]
         if {"Ours-CF", "Oracle"} <= ran:
             out.append((row_label("Ours-CF", sem), [row_label("Oracle", sem)]))
-        if {"Ours-CF", "SSCExp"} <= ran:  # the paper's SSCNav baseline
-            out.append((row_label("Ours-CF", sem), [row_label("SSCExp", sem)]))
+        for base in ("SSCExp", "SemExp"):  # the paper's SSCNav and SemExp baselines
+            if {"Ours-CF", base} <= ran:
+                out.append((row_label("Ours-CF", sem), [row_label(base, sem)]))
         if {"Ours-DEF", "Ours-DEF-oracle"} <= ran:  # the learned door classifier against the door masks
             out.append((row_label("Ours-DEF", sem), [row_label("Ours-DEF-oracle", sem)]))
     return out

@@ -1,0 +1,32 @@
+# SemExp's global policy (issue 23; `make train-semexp`): stable-baselines3 PPO with SemExp's
+# settings (navigator/rl/train.py) on the mp3d world's training houses, detector frames,
+# SemExp's reward (0.1 x geodesic drop + 0.02 x new explored m^2, no success reward),
+# 3 M frames (SemExp: 10 M), 2 environments in worker processes, a checkpoint every
+# 100 k frames and a validation (20 val houses x 2 episodes) every 250 k; the best val SPL
+# is exported to data/exports/semexp. About 3 h of 2 cores per million frames... measure
+# with `distnav train-semexp --total-frames 20000 --out /tmp/semexp_probe` first.
+#   distnav train-semexp --config navigator/rl/configs/semexp.yaml [--resume]
+world: mp3d
+semantics: detector
+success_reward: 0.0
+out: data/runs/semexp
+export_dir: data/exports/semexp
+total_frames: 3000000
+n_envs: 2
+vec_env: subproc
+n_steps: 50
+batch_size: 50
+n_epochs: 4
+learning_rate: 2.5e-05
+gamma: 0.99
+gae_lambda: 1.0
+clip_range: 0.2
+clip_range_vf: 0.2
+ent_coef: 0.001
+vf_coef: 0.5
+max_grad_norm: 0.5
+seed: 0
+checkpoint_every_frames: 100000
+val_every_frames: 250000
+val_houses: 20
+val_episodes_per_house: 2
