@@ -3,8 +3,9 @@
 # SemExp's reward (0.1 x geodesic drop + 0.02 x new explored m^2, no success reward),
 # 3 M frames (SemExp: 10 M), 2 environments in worker processes, a checkpoint every
 # 100 k frames and a validation (20 val houses x 2 episodes) every 250 k; the best val SPL
-# is exported to data/exports/semexp. About 3 h of 2 cores per million frames... measure
-# with `distnav train-semexp --total-frames 20000 --out /tmp/semexp_probe` first.
+# is exported to data/exports/semexp. On 2 CPU cores: 83 frames/s, 3.3 h per million frames,
+# so 3 M frames take about 10 h (`distnav bench semexp --world mp3d --frames 6000 --n-envs 2`,
+# reports/2026-12-17-semexp-baseline.md); it checkpoints and resumes (--resume).
 #   distnav train-semexp --config navigator/rl/configs/semexp.yaml [--resume]
 world: mp3d
 semantics: detector
