@@ -26,6 +26,11 @@ class NavigatorConfig:
     # num_local_steps, 25), from the first step after the look-around (navigator/agent/semexp.py)
     semexp_every_steps: int = 25
     bin_value: str = "expected"  # "expected" or "midpoint" (see navigator/agent/distance.py)
+    # A cell is "far" (the last, open bin: the strategies skip it, and all far sends the agent
+    # to the random fallback) when that bin is the most likely one (None), or, when set,
+    # when its probability is at least far_min_prob: a lower value trusts fewer "nearer"
+    # readings (issue 20: on mp3d, far cells read nearer pulled Ours-CF off the fallback).
+    far_min_prob: float | None = None
     # The goal's predicted distance smoothed with a Gaussian of this sigma before the
     # argmin (navigator.agent.distance.smooth_value), so that a region of low values wins over
     # one cell's; 0: none (the strategies of DESIGN.md read literally). 0.5 m was chosen
@@ -100,6 +105,8 @@ class NavigatorConfig:
     def __post_init__(self) -> None:
         if self.strategy not in NAV_STRATEGIES:
             raise ValueError(f"unknown strategy {self.strategy!r}; expected one of {NAV_STRATEGIES}")
+        if self.far_min_prob is not None and not 0 < self.far_min_prob <= 1:
+            raise ValueError(f"far_min_prob must be in (0, 1] or None, got {self.far_min_prob}")
         if self.bin_value not in BIN_VALUES:
             raise ValueError(f"bin_value must be one of {BIN_VALUES}, got {self.bin_value!r}")
         if self.verify_max_misses < 0:

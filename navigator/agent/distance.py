@@ -42,9 +42,13 @@ class Prediction:
     `target_far`) does not pay for all six."""
 
     def __init__(self, partition_m: tuple[float, ...], value_m: np.ndarray | None = None,
-                 logits: torch.Tensor | None = None, mids: torch.Tensor | None = None, bin_value: str = "expected"):
+                 logits: torch.Tensor | None = None, mids: torch.Tensor | None = None, bin_value: str = "expected",
+                 far_min_prob: float | None = None):
         if (value_m is None) == (logits is None):
             raise ValueError("a Prediction is made from either metres (value_m) or logits")
+        # far_min_prob: from logits, "far" is P(last bin) >= far_min_prob instead of the
+        # last bin being the most likely one (NavigatorConfig.far_min_prob)
+        self.far_min_prob = far_min_prob if logits is not None else None
         self.partition_m = partition_m
         self._value, self._bins, self._far = value_m, None, None
         self._logits, self._mids, self._bin_value = logits, mids, bin_value
@@ -76,17 +80,23 @@ class Prediction:
             self._bins = self._bins_of(slice(None))
         return self._bins
 
+    def _far_of(self, t: int | slice) -> np.ndarray:
+        if self.far_min_prob is None:
+            return (self.bins[t] if self._bins is not None else self._bins_of(t)) == self._last
+        p_last = torch.softmax(self._logits[t].float(), dim=-3).select(-3, self._last)
+        return p_last.numpy() >= self.far_min_prob
+
     @property
     def far(self) -> np.ndarray:
         if self._far is None:
-            self._far = self.bins == self._last
+            self._far = self._far_of(slice(None))
         return self._far
 
     def target_value_m(self, t: int) -> np.ndarray:
         return self._value[t] if self._value is not None else self._value_of(self._logits[t])
 
     def target_far(self, t: int) -> np.ndarray:
-        return self.far[t] if self._far is not None else self._bins_of(t) == self._last
+        return self.far[t] if self._far is not None else self._far_of(t)
 
 
 def smooth_value(value_m: np.ndarray, sigma_cells: float) -> np.ndarray:
@@ -125,11 +135,14 @@ class ModelDistance:
     the network's latency (`distnav bench train` measures it) and leaves the argmax bins
     practically unchanged."""
 
-    def __init__(self, net: torch.nn.Module, config, device: str = "cpu", bf16: bool = True, bin_value: str = "expected"):
+    def __init__(self, net: torch.nn.Module, config, device: str = "cpu", bf16: bool = True, bin_value: str = "expected",
+                 far_min_prob: float | None = None):
         if bin_value not in BIN_VALUES:
             raise ValueError(f"bin_value must be one of {BIN_VALUES}, got {bin_value!r}")
+        if far_min_prob is not None and not 0 < far_min_prob <= 1:
+            raise ValueError(f"far_min_prob must be in (0, 1] or None, got {far_min_prob}")
         self.net, self.config, self.device = net, config, torch.device(device)
-        self.bf16, self.bin_value = bf16, bin_value
+        self.bf16, self.bin_value, self.far_min_prob = bf16, bin_value, far_min_prob
         self.regression = config.partition_m is None
         self.partition_m = DEFAULT_PARTITION_M if self.regression else validate_partition(config.partition_m)
         self._mids = torch.as_tensor(bin_midpoints_m(self.partition_m), dtype=torch.float32).view(1, -1, 1, 1)
@@ -157,7 +170,7 @@ class ModelDistance:
         out = self.raw(local_map)
         if self.regression:  # far: at or beyond the last finite edge (8 m), i.e. the last bin
             return Prediction(self.partition_m, out.numpy().astype(np.float32))
-        return Prediction(self.partition_m, logits=out, mids=self._mids, bin_value=self.bin_value)
+        return Prediction(self.partition_m, logits=out, mids=self._mids, bin_value=self.bin_value, far_min_prob=self.far_min_prob)
 
 
 class CompletionDistance:

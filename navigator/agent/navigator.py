@@ -104,7 +104,7 @@ class Navigator:
         cfg = config or NavigatorConfig()
         if strategy is not None and strategy != cfg.strategy:
             cfg = replace(cfg, strategy=strategy)
-        src = ModelDistance.from_export(folder, device=device, bf16=bf16, bin_value=cfg.bin_value)
+        src = ModelDistance.from_export(folder, device=device, bf16=bf16, bin_value=cfg.bin_value, far_min_prob=cfg.far_min_prob)
         check_export_fits(src.config, cfg.mapper, folder)  # map and camera as the navigator's
         return cls(cfg, src, door_classifier)
 

@@ -188,10 +188,12 @@ def comparable(identity: Mapping[str, Any], for_merge: bool = False) -> dict:
     ours = any(str(m).startswith("Ours") for m in full.get("methods", ()))
     s = {k: v for k, v in full.items() if ours or k != "export"}
     nav = s.get("navigator")
-    if isinstance(nav, Mapping) and "SemExp" not in full.get("methods", ()):
-        # SemExp's goal interval (issue 23) matters to the SemExp rows alone: runs without
-        # them compare as before it existed
-        s["navigator"] = {k: v for k, v in nav.items() if k != "semexp_every_steps"}
+    if isinstance(nav, Mapping):
+        # settings added later compare as before they existed where they change nothing:
+        # SemExp's goal interval (issue 23) without SemExp rows, far_min_prob unset
+        drop = {"semexp_every_steps"} if "SemExp" not in full.get("methods", ()) else set()
+        drop |= {"far_min_prob"} if nav.get("far_min_prob") is None else set()
+        s["navigator"] = {k: v for k, v in nav.items() if k not in drop}
     out = {**identity, "settings": s}
     if not for_merge:
         return out

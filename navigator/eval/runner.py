@@ -249,10 +249,10 @@ _door_model = lru_cache(maxsize=None)(LearnedDoorClassifier)
 _goal_policy = lru_cache(maxsize=None)(LearnedGoalPolicy)
 
 
-def _model(export: str, bin_value: str) -> ModelDistance:
-    key = f"{export}:{bin_value}"
+def _model(export: str, bin_value: str, far_min_prob: float | None = None) -> ModelDistance:
+    key = f"{export}:{bin_value}:{far_min_prob}"
     if key not in _MODELS:
-        _MODELS[key] = ModelDistance.from_export(export, bin_value=bin_value)
+        _MODELS[key] = ModelDistance.from_export(export, bin_value=bin_value, far_min_prob=far_min_prob)
     return _MODELS[key]
 
 
@@ -301,7 +301,7 @@ def iter_house(cfg: EvalConfig, house_seed: int, episodes: list[EpisodeSpec], fi
             elif strategy == "semexp":
                 source = None
             else:
-                source = _model(export, ncfg.bin_value) if export is not None else None
+                source = _model(export, ncfg.bin_value, ncfg.far_min_prob) if export is not None else None
             # Ours-DEF's rows take the learned classifier when there is one (it reads RGB), the rest the masks
             needs_rgb = learned is not None and label.startswith("Ours-DEF") and not label.startswith("Ours-DEF-oracle")
             door = learned if needs_rgb else doors
