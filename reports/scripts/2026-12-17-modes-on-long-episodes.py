@@ -1,7 +1,7 @@
 """Issue 20: what Ours-CF does on the long episodes of mp3d validation houses (l >= 15 m):
 the share of its steps per navigator mode, beside the episode's outcome.
 
-    python reports/scripts/2026-12-17-modes-on-long-episodes.py [--houses 60] [--min-l 15] [--most 16]
+    python reports/scripts/2026-12-17-modes-on-long-episodes.py [--houses 60] [--min-l 15] [--most 16] [--far-min-prob P] [--strategies cf random]
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from dataclasses import replace
 import numpy as np
 
 
-def run(spec_json: dict, strategy: str) -> dict:
+def run(spec_json: dict, strategy: str, far_min_prob: float | None = None) -> dict:
     import torch
 
     from datagen.world.simulator import SimConfig, Simulator
@@ -29,8 +29,8 @@ def run(spec_json: dict, strategy: str) -> dict:
     spec = EpisodeSpec.from_json(spec_json)
     suite = SuiteConfig(world="mp3d", split="val", num_houses=1)
     scene, td, gt = load_suite_house(suite, spec.house_seed)
-    ncfg = world_navigator(replace(NavigatorConfig(), strategy=strategy, predict_every_steps=4), "mp3d")
-    src = ModelDistance.from_export("data/exports/mp3d") if strategy == "cf" else None
+    ncfg = world_navigator(replace(NavigatorConfig(), strategy=strategy, predict_every_steps=4, far_min_prob=far_min_prob), "mp3d")
+    src = ModelDistance.from_export("data/exports/mp3d", far_min_prob=far_min_prob) if strategy == "cf" else None
     nav = Navigator(ncfg, src)
     modes: Counter = Counter()
     seen = {"goal": None, "switches": 0}
@@ -56,17 +56,19 @@ def main() -> None:
     ap.add_argument("--houses", type=int, default=60)
     ap.add_argument("--min-l", type=float, default=15.0)
     ap.add_argument("--most", type=int, default=16)
+    ap.add_argument("--far-min-prob", type=float, default=None)
+    ap.add_argument("--strategies", nargs="+", default=["cf", "random"])
     a = ap.parse_args()
     from navigator.eval.episodes import SuiteConfig, make_episodes
 
     eps = [e for e in make_episodes(SuiteConfig(world="mp3d", split="val", num_houses=a.houses, episodes_per_house=3))
            if e.geodesic_m >= a.min_l][: a.most]
-    jobs = [(e.to_json(), s) for e in eps for s in ("cf", "random")]
+    jobs = [(e.to_json(), s, a.far_min_prob) for e in eps for s in a.strategies]
     with ProcessPoolExecutor(2) as ex:
         out = list(ex.map(run, *zip(*jobs)))
     for r in out:
         print(json.dumps(r))
-    for s in ("cf", "random"):
+    for s in a.strategies:
         rs = [r for r in out if r["strategy"] == s]
         tot = Counter()
         for r in rs:
