@@ -21,6 +21,7 @@ from datagen.dataset.store import FORMAT_VERSION, HouseGTCache, crop_gt, open_st
 from datagen.explore.mapper import MapperConfig
 from datagen.world.geodesic import findable_distance_maps, findable_ids, target_distance_maps
 from datagen.world.houses import generate_house_with_topdown, house_seed
+from datagen.world.window import crop_window
 
 TARGET_INDEX = {"chair": 0, "couch": 1, "potted plant": 2, "bed": 3, "toilet": 4, "tv": 5}
 
@@ -100,6 +101,16 @@ def test_crop_pads_outside_the_house_with_inf():
     out = crop_gt(gt, (-1, 3), 3)
     assert np.isinf(out[:, 0]).all() and np.isinf(out[:, :, 2]).all()
     np.testing.assert_array_equal(out[:, 1:, :2], gt[:, 0:2, 3:5])
+
+
+def test_crop_window_keeps_dtype_and_pads_any_side_with_the_fill():
+    a = np.arange(3 * 4, dtype=np.uint8).reshape(1, 3, 4)
+    out = crop_window(a, (2, -1), 3)  # one row in, the first column left of the array
+    assert out.dtype == np.uint8 and out.shape == (1, 3, 3)
+    np.testing.assert_array_equal(out[0, 0], [0, 8, 9])
+    assert (out[0, 1:] == 0).all()
+    assert (crop_window(a, (5, 5), 2, fill=7) == 7).all()  # wholly outside
+    np.testing.assert_array_equal(crop_window(a[0], (0, 0), 3), a[0, :, :3])  # 2-D too
 
 
 def test_same_dataset_bit_for_bit_whatever_the_worker_count(tiny_store, tmp_path):

@@ -73,6 +73,7 @@ from datagen.dataset.integrity import (
 )
 from datagen.spec import SPEC, check_spec
 from datagen.world.categories import MAP_CHANNELS, NUM_MAP_CHANNELS, TARGET_CATEGORIES
+from datagen.world.window import crop_window
 
 __all__ = ["SAMPLE_ARRAYS", "StoreIntegrityError", "StoreIntegrityWarning"]
 
@@ -343,14 +344,7 @@ def unpack_maps(packed: np.ndarray, local_size_cells: int = SPEC.map.local_size_
 
 def crop_gt(gt: np.ndarray, window_rc, size: int) -> np.ndarray:
     """(6, size, size) crop of a house GT at a window origin, +inf outside the house grid."""
-    out = np.full((gt.shape[0], size, size), np.inf, dtype=np.float32)
-    r0, c0 = int(window_rc[0]), int(window_rc[1])
-    h, w = gt.shape[1:]
-    rs, re = max(r0, 0), min(r0 + size, h)
-    cs, ce = max(c0, 0), min(c0 + size, w)
-    if rs < re and cs < ce:
-        out[:, rs - r0 : re - r0, cs - c0 : ce - c0] = gt[:, rs:re, cs:ce]
-    return out
+    return crop_window(gt, window_rc, size, fill=np.inf, dtype=np.float32)
 
 
 class HouseGTCache:

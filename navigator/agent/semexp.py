@@ -32,6 +32,7 @@ import numpy as np
 from datagen.explore.mapper import SemanticMapper
 from datagen.world.camera import Pose
 from datagen.world.categories import NUM_SEMANTIC
+from datagen.world.window import crop_window
 
 NUM_ORIENTATIONS = 72
 LOCATION_HALF_CELLS = 2  # SemExp's 5 x 5 block of the agent's (current and past) location
@@ -76,16 +77,6 @@ def stamp_location(mask: np.ndarray, cell: tuple[int, int], half: int = LOCATION
     mask[max(r - half, 0): min(r + half + 1, h), max(c - half, 0): min(c + half + 1, w)] = True
 
 
-def _crop(a: np.ndarray, r0: int, c0: int, n: int) -> np.ndarray:
-    """a[..., r0:r0+n, c0:c0+n] with zeros where the window leaves the array."""
-    out = np.zeros((*a.shape[:-2], n, n), a.dtype)
-    h, w = a.shape[-2:]
-    rs, re, cs, ce = max(r0, 0), min(r0 + n, h), max(c0, 0), min(c0 + n, w)
-    if rs < re and cs < ce:
-        out[..., rs - r0: re - r0, cs - c0: ce - c0] = a[..., rs:re, cs:ce]
-    return out
-
-
 def semexp_input(mapper: SemanticMapper, visited: np.ndarray, pose: Pose, goal_index: int) -> SemExpInput:
     """The policy's input at `pose` (see the module docstring); `visited` is the global
     map's mask of past locations (5 x 5 blocks, this step's included)."""
@@ -102,7 +93,7 @@ def semexp_input(mapper: SemanticMapper, visited: np.ndarray, pose: Pose, goal_i
     R0, C0 = r0 + n // 2 - n, c0 + n // 2 - n
     if big >= 2 * n:
         R0, C0 = int(np.clip(R0, 0, big - 2 * n)), int(np.clip(C0, 0, big - 2 * n))
-    wide = _crop(four, R0, C0, 2 * n)
+    wide = crop_window(four, (R0, C0), 2 * n)
     maps[4:8] = wide.reshape(4, n, 2, n, 2).max(axis=(2, 4))
     maps[8:] = g[2:, r0: r0 + n, c0: c0 + n]
     return SemExpInput(maps, orientation_bin(pose.heading_deg), int(goal_index), (r0, c0))
