@@ -185,6 +185,14 @@ def first_goal(cfg: SuiteConfig, index: int) -> int:
     return (cfg.first_house + index) * cfg.episodes_per_house % len(TARGET_CATEGORIES)
 
 
+def start_mask(near: np.ndarray, gt: np.ndarray, traversable: np.ndarray, min_d_m: float) -> np.ndarray:
+    """(6, H, W): the cells an episode of each target may start on: traversable, outside the
+    success region of every instance (`gt`, the distance to any) and at least min_d_m from a
+    findable one (`near`, see findable_distance_maps). The suite's rule and the SemExp
+    training environment's (navigator/rl/env.py)."""
+    return np.isfinite(near) & (near >= min_d_m) & (gt >= min_d_m) & traversable[None]
+
+
 def house_episodes(cfg: SuiteConfig, index: int, scene: Scene, td: TopDownMaps, gt: np.ndarray) -> list[EpisodeSpec]:
     """The episodes of house `index` of the suite (`gt`: its ground-truth distance to every
     instance); goals cycle from `first_goal(cfg, index)` on."""
@@ -195,9 +203,8 @@ def house_episodes(cfg: SuiteConfig, index: int, scene: Scene, td: TopDownMaps, 
     free = np.argwhere(td.traversable)
     min_d = cfg.success_distance_m + cfg.min_start_margin_m
     near = findable_distance_maps(cfg, scene, td, gt)
-    # a start: outside the success region of every instance, at least min_d from a findable one
-    start_ok = np.isfinite(near) & (near >= min_d) & (gt >= min_d)
-    usable = [t for t in range(len(TARGET_CATEGORIES)) if start_ok[t][td.traversable].any()]
+    start_ok = start_mask(near, gt, td.traversable, min_d)
+    usable = [t for t in range(len(TARGET_CATEGORIES)) if start_ok[t].any()]
     out: list[EpisodeSpec] = []
     if not usable:
         return out

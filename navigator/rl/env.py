@@ -55,7 +55,7 @@ from datagen.world.worlds import DEFAULT_WORLD, WORLDS, unknown_world
 from navigator.agent.config import NavigatorConfig
 from navigator.agent.navigator import Navigator
 from navigator.agent.semexp import NUM_INPUT_CHANNELS, NUM_ORIENTATIONS, SemExpInput, semexp_input
-from navigator.eval.episodes import EpisodeSpec, findable_distance_maps, load_house
+from navigator.eval.episodes import EpisodeSpec, SuiteConfig, findable_distance_maps, load_house, start_mask
 from navigator.eval.oracles import OracleSemanticMap
 from navigator.eval.runner import SENSOR, world_navigator
 
@@ -74,8 +74,6 @@ class House:
 
 
 def make_house(key: int, scene: Scene, td: TopDownMaps, gt: np.ndarray) -> House:
-    from navigator.eval.episodes import SuiteConfig
-
     return House(key, scene, td, gt, findable_distance_maps(SuiteConfig(), scene, td, gt))
 
 
@@ -156,7 +154,7 @@ class SemExpEnv(gym.Env):
         cfg, h, rng = self.config, self.house, self.np_random
         td = h.topdown
         min_d = cfg.success_distance_m + cfg.min_start_margin_m
-        ok = np.isfinite(h.near) & (h.near >= min_d) & (h.gt >= min_d) & td.traversable[None]
+        ok = start_mask(h.near, h.gt, td.traversable, min_d)
         usable = [t for t in range(len(TARGET_CATEGORIES)) if ok[t].any()]
         if not usable:
             return None
