@@ -125,18 +125,14 @@ def nearest_reachable(reach_m: np.ndarray, goal_rc, agent_rc, min_m: float) -> t
     return int(best[0]), int(best[1])
 
 
-class LearnedGoalPolicy:
-    """The policy of a `distnav train-semexp` export (model/semexp_net.py), deterministic:
-    the Gaussian's mean, as stable-baselines3's `predict(deterministic=True)`."""
+class NetGoalPolicy:
+    """A SemExpNet (model/semexp_net.py) as a GoalPolicy, deterministic: the Gaussian's
+    mean, as stable-baselines3's `predict(deterministic=True)`."""
 
-    def __init__(self, folder: str, device: str = "cpu"):
+    def __init__(self, net, name: str = "SemExp policy"):
         import torch
 
-        from model.semexp_net import load_semexp_export
-
-        self.net, self.doc = load_semexp_export(folder, device)
-        self.name = f"SemExp policy ({folder})"
-        self._torch = torch
+        self.net, self.name, self._torch = net.eval(), name, torch
 
     def __call__(self, query: SemExpInput) -> tuple[float, float]:
         torch = self._torch
@@ -144,3 +140,13 @@ class LearnedGoalPolicy:
             mean, _ = self.net(torch.from_numpy(query.maps)[None], torch.tensor([query.orientation]),
                                torch.tensor([query.goal]))
         return float(mean[0, 0]), float(mean[0, 1])
+
+
+class LearnedGoalPolicy(NetGoalPolicy):
+    """The policy of a `distnav train-semexp` export (model/semexp_net.py)."""
+
+    def __init__(self, folder: str, device: str = "cpu"):
+        from model.semexp_net import load_semexp_export
+
+        net, self.doc = load_semexp_export(folder, device)
+        super().__init__(net, f"SemExp policy ({folder})")

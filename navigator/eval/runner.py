@@ -25,7 +25,7 @@ import zlib
 from collections import defaultdict
 from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
+from functools import cache, lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -231,9 +231,6 @@ def run_episode(nav: Navigator, sim: Simulator, spec: EpisodeSpec, gt: np.ndarra
 
 
 # -- one house: every method on its episodes (runs in a worker process) ----------------------
-_MODELS: dict[str, ModelDistance] = {}
-
-
 def _init_worker() -> None:
     """One core per worker process: torch and OpenCV would each start a thread per core."""
     import cv2
@@ -249,11 +246,9 @@ _door_model = lru_cache(maxsize=None)(LearnedDoorClassifier)
 _goal_policy = lru_cache(maxsize=None)(LearnedGoalPolicy)
 
 
+@cache
 def _model(export: str, bin_value: str, far_min_prob: float | None = None) -> ModelDistance:
-    key = f"{export}:{bin_value}:{far_min_prob}"
-    if key not in _MODELS:
-        _MODELS[key] = ModelDistance.from_export(export, bin_value=bin_value, far_min_prob=far_min_prob)
-    return _MODELS[key]
+    return ModelDistance.from_export(export, bin_value=bin_value, far_min_prob=far_min_prob)
 
 
 def jobs(cfg: EvalConfig) -> list[tuple[str, str, str, str | None]]:

@@ -170,12 +170,13 @@ def validate(cfg: SemExpTrainConfig, net) -> dict:
     0..val_houses-1 (detector semantics, the environment's world): success and SPL."""
     from datagen.world.simulator import SimConfig, Simulator
     from navigator.agent.navigator import Navigator
+    from navigator.agent.semexp import NetGoalPolicy
     from navigator.eval.episodes import SuiteConfig, load_suite_house, make_episodes
-    from navigator.eval.runner import SENSOR, run_episode, world_navigator
+    from navigator.eval.runner import SENSOR, episode_seed, run_episode, world_navigator
 
     suite = SuiteConfig(world=cfg.env.world, split="val", num_houses=cfg.val_houses, episodes_per_house=cfg.val_episodes_per_house,
                         max_steps=cfg.env.max_steps)
-    policy = _NetPolicy(net)
+    policy = NetGoalPolicy(net)
     records = []
     by_house: dict[int, list] = {}
     for spec in make_episodes(suite):
@@ -184,25 +185,10 @@ def validate(cfg: SemExpTrainConfig, net) -> dict:
         scene, td, gt = load_suite_house(suite, seed)
         for spec in specs:
             nav = Navigator(world_navigator(cfg.env.navigator, cfg.env.world), goal_policy=policy)
-            sim = Simulator(scene, td, SimConfig(semantic_mode=SENSOR["detector"]), rng=np.random.default_rng(spec.episode_id))
+            sim = Simulator(scene, td, SimConfig(semantic_mode=SENSOR["detector"]), rng=np.random.default_rng(episode_seed(spec, "SemExp")))
             records.append(run_episode(nav, sim, spec, gt, suite))
     return {"episodes": len(records), "success": float(np.mean([r["success"] for r in records])),
             "spl": float(np.mean([r["spl"] for r in records]))}
-
-
-class _NetPolicy:
-    """A SemExpNet in memory as a navigator GoalPolicy (the Gaussian's mean)."""
-
-    def __init__(self, net):
-        import torch
-
-        self.net, self._torch = net.eval(), torch
-
-    def __call__(self, query):
-        torch = self._torch
-        with torch.inference_mode():
-            mean, _ = self.net(torch.from_numpy(query.maps)[None], torch.tensor([query.orientation]), torch.tensor([query.goal]))
-        return float(mean[0, 0]), float(mean[0, 1])
 
 
 # -- the run ----------------------------------------------------------------------------
