@@ -70,6 +70,15 @@ def require(ok: bool, field: str, value: object, message: str) -> None:
         raise FieldError(field, value, message)
 
 
+def require_counts(obj, *names: str) -> None:
+    """Each named field of the config `obj` an integer >= 1 (a bool is not one), else a
+    FieldError naming the class and the field: `<Class>.<name> must be an integer >= 1`."""
+    for name in names:
+        v = getattr(obj, name)
+        require(isinstance(v, int) and not isinstance(v, bool) and v >= 1, name, v,
+                f"{type(obj).__name__}.{name} must be an integer >= 1, got {v!r}")
+
+
 _TYPE_WORDS = {bool: "true or false", int: "an integer", float: "a number", str: "a string"}
 
 

@@ -23,6 +23,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from datagen.stage_cli import require_counts
 from model.safe_export import load_safe_export, save_safe_export
 
 __all__ = ["DOOR_EXPORT_FORMAT", "DoorNet", "DoorNetConfig", "door_metrics", "load_door_export", "save_door_export"]
@@ -40,10 +41,7 @@ class DoorNetConfig:
     width_px: int = 160
 
     def __post_init__(self) -> None:
-        for name in ("width", "input_downsample", "height_px", "width_px"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-                raise ValueError(f"DoorNetConfig.{name} must be an integer >= 1, got {v!r}")
+        require_counts(self, "width", "input_downsample", "height_px", "width_px")
         if self.height_px % self.input_downsample or self.width_px % self.input_downsample:
             raise ValueError(f"DoorNetConfig: the frame {self.width_px} x {self.height_px} must divide by input_downsample "
                              f"{self.input_downsample}")

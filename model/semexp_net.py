@@ -26,6 +26,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from datagen.stage_cli import require_counts
 from model.safe_export import load_safe_export, save_safe_export
 
 __all__ = ["SEMEXP_EXPORT_FORMAT", "SemExpNet", "SemExpNetConfig", "SemExpTrunk", "load_semexp_export", "save_semexp_export"]
@@ -43,10 +44,7 @@ class SemExpNetConfig:
     hidden: int = 256
 
     def __post_init__(self) -> None:
-        for name in ("in_channels", "map_size_cells", "orientations", "goals", "embedding_dim", "hidden"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-                raise ValueError(f"SemExpNetConfig.{name} must be an integer >= 1, got {v!r}")
+        require_counts(self, "in_channels", "map_size_cells", "orientations", "goals", "embedding_dim", "hidden")
         if self.map_size_cells < 16:
             raise ValueError(f"SemExpNetConfig.map_size_cells must be >= 16 (four 2 x 2 pools), got {self.map_size_cells}")
 

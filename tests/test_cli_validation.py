@@ -217,3 +217,21 @@ def test_distnav_eval_names_each_bad_flag_and_creates_nothing(tmp_path, capsys, 
     assert e.value.code == 2
     assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("make, field", [
+    ("model.semexp_net:SemExpNetConfig", "hidden"),
+    ("model.door_net:DoorNetConfig", "width"),
+    ("navigator.rl.train:SemExpTrainConfig", "n_envs"),
+])
+@pytest.mark.parametrize("value", [0, -3, 2.0, True])
+def test_counts_must_be_integers_of_at_least_one(make, field, value):
+    import importlib
+
+    from datagen.stage_cli import FieldError
+
+    module, name = make.split(":")
+    cls = getattr(importlib.import_module(module), name)
+    with pytest.raises(FieldError, match=rf"{name}\.{field} must be an integer >= 1, got {value!r}") as e:
+        cls(**{field: value})
+    assert e.value.field == field and e.value.value is value

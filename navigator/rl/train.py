@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.stage_cli import checked, require, save_config, stage_parser
+from datagen.stage_cli import checked, require, require_counts, save_config, stage_parser
 from datagen.world.worlds import DEFAULT_WORLD, WORLDS
 from model.semexp_net import SemExpNetConfig
 from navigator.rl.env import SemExpEnvConfig
@@ -69,10 +69,8 @@ class SemExpTrainConfig:
 
     def __post_init__(self) -> None:
         require(self.vec_env in ("subproc", "dummy"), "vec_env", self.vec_env, f"vec_env must be 'subproc' or 'dummy', got {self.vec_env!r}")
-        for name in ("total_frames", "n_envs", "n_steps", "batch_size", "n_epochs", "checkpoint_every_frames",
-                     "val_every_frames", "val_houses", "val_episodes_per_house", "torch_threads"):
-            v = getattr(self, name)
-            require(isinstance(v, int) and not isinstance(v, bool) and v >= 1, name, v, f"{name} must be an integer >= 1, got {v!r}")
+        require_counts(self, "total_frames", "n_envs", "n_steps", "batch_size", "n_epochs", "checkpoint_every_frames",
+                       "val_every_frames", "val_houses", "val_episodes_per_house", "torch_threads")
         require(self.batch_size <= self.n_steps * self.n_envs, "batch_size", self.batch_size, f"batch_size {self.batch_size} exceeds the rollout of n_steps x n_envs = {self.n_steps * self.n_envs}")
         for name in ("learning_rate", "gamma", "gae_lambda", "clip_range", "clip_range_vf", "ent_coef", "vf_coef", "max_grad_norm"):
             v = getattr(self, name)
