@@ -31,6 +31,12 @@ class NavigatorConfig:
     # when its probability is at least far_min_prob: a lower value trusts fewer "nearer"
     # readings (issue 20: on mp3d, far cells read nearer pulled Ours-CF off the fallback).
     far_min_prob: float | None = None
+    # Once every candidate reads far (the random fallback), keep to the fallback for this
+    # many more steps before a prediction may give a mid-term goal again: a single prediction's
+    # "nearer" cell then does not break the random explorer's run to its corner (issue 20:
+    # on long mp3d episodes Ours-CF switched between the two every few steps). A goal seen
+    # meanwhile still ends it (the target comes first). 0: no hold (DESIGN.md read literally).
+    fallback_hold_steps: int = 0
     # The goal's predicted distance smoothed with a Gaussian of this sigma before the
     # argmin (navigator.agent.distance.smooth_value), so that a region of low values wins over
     # one cell's; 0: none (the strategies of DESIGN.md read literally). 0.5 m was chosen
@@ -115,6 +121,8 @@ class NavigatorConfig:
             raise ValueError("predict_every_steps, semexp_every_steps, min_target_cells and target_min_votes must be >= 1")
         if not 0 <= self.value_smoothing_m < math.inf:
             raise ValueError(f"value_smoothing_m must be >= 0 and finite, got {self.value_smoothing_m}")
+        if not isinstance(self.fallback_hold_steps, int) or self.fallback_hold_steps < 0:
+            raise ValueError(f"fallback_hold_steps must be an integer >= 0, got {self.fallback_hold_steps!r}")
         if self.look_around_turns < 0:
             raise ValueError(f"look_around_turns must be >= 0, got {self.look_around_turns}")
         if not 0 <= self.target_min_vote_fraction <= 1:

@@ -133,6 +133,7 @@ class Navigator:
         self.long_term_goal_due = False  # SemExp: the global policy is asked at this step
         self.long_term_goal_rc: tuple[int, int] | None = None  # SemExp: its goal (global map cell)
         self._goal_substituted = False
+        self.fallback_until_step = -1  # the random fallback holds up to this step (fallback_hold_steps)
 
     def _start(self, pose: Pose) -> None:
         cfg = self.config
@@ -429,6 +430,9 @@ class Navigator:
         # The network runs only where its output is used: a due prediction (see
         # _prediction_step) is made here, not on steps that drive to a mapped target or turn
         # in place; it stays due until a step gets here.
+        if self.step < self.fallback_until_step:  # the fallback's hold (NavigatorConfig.fallback_hold_steps)
+            self.mode = "random"
+            return self.random.act(xo)
         fresh = self._prediction_due
         if fresh:
             with self._clock.timed("distance prediction"):
@@ -438,6 +442,7 @@ class Navigator:
                 self._choose(obstacle, explored, rc, hd)
             if self.goal_rc is None:
                 self.mode = "random"
+                self.fallback_until_step = self.step + 1 + self.config.fallback_hold_steps  # this step, then the hold
                 return self.random.act(xo)
             goal = np.zeros_like(obstacle)
             goal[self.goal_rc] = True

@@ -303,6 +303,9 @@ def parser(prog: str | None = None):
     ap.add_argument("--predict-every", type=int, default=nav.predict_every_steps, help="steps between two predictions of the network")
     ap.add_argument("--far-min-prob", type=float | None, default=nav.far_min_prob,
                     help="a cell is far (the last bin) when that bin's probability is at least this; default: when it is the most likely bin")
+    ap.add_argument("--fallback-hold-steps", type=int, default=nav.fallback_hold_steps,
+                    help="once every candidate reads far, keep to the random fallback this many steps before a prediction may "
+                         "set a goal again; 0: no hold")
     ap.add_argument("--stall-window-steps", type=int, default=stall.window_steps,
                     help=f"the stall fallback ({stall.fallback}) for --stall-fallback-steps when the explored area grew "
                          f"< {stall.min_gain_m2:g} m^2 over this many strategy steps (navigator/agent/stall.py); 0: never")
@@ -327,7 +330,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
                             max_steps=a.max_steps, seed=a.seed, scenes_dir=a.scenes_dir)
         nav = NavigatorConfig()
         nav = replace(nav, bin_value=a.bin_value, predict_every_steps=a.predict_every, value_smoothing_m=a.value_smoothing_m,
-                      far_min_prob=a.far_min_prob,
+                      far_min_prob=a.far_min_prob, fallback_hold_steps=a.fallback_hold_steps,
                       stall=replace(nav.stall, window_steps=a.stall_window_steps, fallback_steps=a.stall_fallback_steps))
         for f in [a.export, *a.ablation]:
             if not (Path(f) / "config.json").is_file() and (any(m.startswith("Ours") for m in a.methods) or f != a.export):
