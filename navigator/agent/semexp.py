@@ -30,8 +30,9 @@ from typing import Protocol
 import numpy as np
 
 from datagen.explore.mapper import SemanticMapper
+from datagen.spec import STOP, TURN_LEFT
 from datagen.world.camera import Pose
-from datagen.world.categories import NUM_SEMANTIC
+from datagen.world.categories import NUM_SEMANTIC, target_index
 from datagen.world.window import crop_window
 
 NUM_ORIENTATIONS = 72
@@ -150,3 +151,60 @@ class LearnedGoalPolicy(NetGoalPolicy):
 
         net, self.doc = load_semexp_export(folder, device)
         super().__init__(net, f"SemExp policy ({folder})")
+
+
+class SemExpDriving:
+    """The navigator's "semexp" strategy (a mixin of navigator.agent.navigator.Navigator,
+    whose state it reads): when the policy is asked, what it reads, its goal, and driving
+    there."""
+
+    def _semexp_step(self) -> bool:
+        """Whether the global policy is asked at this step: every semexp_every_steps from
+        the first step after the look-around (SemExp: every 25 steps)."""
+        k = self.step - self.config.look_around_turns
+        return k >= 0 and k % self.config.semexp_every_steps == 0
+
+    def semexp_query(self) -> SemExpInput:
+        """What the global policy reads now (after observe())."""
+        if self._observed is None:
+            raise RuntimeError("semexp_query() reads the map of an observed frame: call it between observe() and decide()")
+        return semexp_input(self.mapper, self.visited, self._observed, target_index(self.goal_category))
+
+    def set_long_term_goal(self, action, query: SemExpInput | None = None) -> tuple[int, int]:
+        """The policy's pre-sigmoid action as the long-term goal, in the window of `query`
+        (default: the query of this step); returns the goal's global map cell."""
+        query = query or self.semexp_query()
+        n = query.maps.shape[-1]
+        r, c = goal_cell(action, n)
+        self.long_term_goal_rc = (r + query.origin_rc[0], c + query.origin_rc[1])
+        self._goal_substituted = False  # see _semexp_act
+        self.long_term_goal_due = False
+        self.planner.reset_goal()
+        return self.long_term_goal_rc
+
+    def _semexp_act(self, obstacle: np.ndarray, explored: np.ndarray, rc, hd: float) -> int:
+        """Towards SemExp's long-term goal. A goal the planner cannot reach (in or behind
+        an obstacle, or beyond the planning domain) gives way, once, to the reachable cell
+        nearest to it (SemExp's planner, too, descends its field as near to the goal as the
+        free space lets it). Once the goal is reached, or nothing brings the agent nearer,
+        turn in place until the policy's next goal (SemExp's agent has nothing better to do)."""
+        self.mode = "semexp"
+        for _ in range(2):
+            if self.long_term_goal_rc is None:
+                break
+            goal = np.zeros_like(obstacle)
+            goal[self.long_term_goal_rc] = True
+            res = self.planner.plan(obstacle, explored, goal, rc, hd, explored_box=self.mapper.explored_box)
+            if res.reachable and not res.failed and res.action != STOP:
+                return res.action
+            self.planner.reset_goal()
+            reached = res.reachable and res.action == STOP
+            self.long_term_goal_rc = None if reached or self._goal_substituted else self._nearest_reachable(obstacle, explored, rc)
+            self._goal_substituted = True
+        self.long_term_goal_rc = None
+        self.mode = "semexp wait"
+        return TURN_LEFT
+
+    def _nearest_reachable(self, obstacle: np.ndarray, explored: np.ndarray, rc) -> tuple[int, int] | None:
+        reach = self.planner.distance_from_agent(obstacle, explored, rc, explored_box=self.mapper.explored_box)
+        return nearest_reachable(reach, self.long_term_goal_rc, rc, self.config.planner.stop_radius_m + self.config.planner.cell_size_m)
