@@ -9,7 +9,8 @@
 # 1e-3 down to 5 %: what 2 CPU cores give in a working session (about 1.5 steps/s). The
 # mp3d export's first 2,000 steps ran under a 30,000-step cosine (the plan before it was
 # cut), the rest under this one (reports/2026-12-17-mp3d-model-and-suite.md). More steps
-# are the first thing to try with more compute: the data support far more. It checkpoints every
+# are the first thing to try with more compute: the data support far more (4,000 more, to a
+# val loss of 0.968, did not change validation SPL: reports/2026-12-17-long-episodes.md). It checkpoints every
 # validation (every 1,000 steps), and a killed run resumes from its last.ckpt (a run that
 # ends on the max_time guard exports what it has):
 #   distnav train --config model/configs/mp3d.yaml                      # = make train CONFIG=model/configs/mp3d.yaml
