@@ -11,7 +11,7 @@ from datagen.explore.exploration import FrontierExpConfig, RandomExpConfig
 from datagen.explore.mapper import MapperConfig
 from datagen.explore.planner import PlannerConfig
 from datagen.spec import SPEC
-from navigator.agent.distance import BIN_VALUES
+from navigator.agent.distance import BIN_VALUES, check_far_min_prob
 from navigator.agent.observation import ObservationConfig
 from navigator.agent.stall import StallConfig
 
@@ -111,8 +111,7 @@ class NavigatorConfig:
     def __post_init__(self) -> None:
         if self.strategy not in NAV_STRATEGIES:
             raise ValueError(f"unknown strategy {self.strategy!r}; expected one of {NAV_STRATEGIES}")
-        if self.far_min_prob is not None and not 0 < self.far_min_prob <= 1:
-            raise ValueError(f"far_min_prob must be in (0, 1] or None, got {self.far_min_prob}")
+        check_far_min_prob(self.far_min_prob)
         if self.bin_value not in BIN_VALUES:
             raise ValueError(f"bin_value must be one of {BIN_VALUES}, got {self.bin_value!r}")
         if self.verify_max_misses < 0:

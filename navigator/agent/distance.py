@@ -33,6 +33,12 @@ from datagen.world.topdown import GridSpec
 BIN_VALUES = ("expected", "midpoint")
 
 
+def check_far_min_prob(far_min_prob: float | None) -> None:
+    """NavigatorConfig.far_min_prob and ModelDistance's: None or in (0, 1]."""
+    if far_min_prob is not None and not 0 < far_min_prob <= 1:
+        raise ValueError(f"far_min_prob must be in (0, 1] or None, got {far_min_prob}")
+
+
 class Prediction:
     """One distance prediction of the local map, for `partition_m`: `value_m` (n_T, S, S)
     float32 metres (inf allowed), `bins` (n_T, S, S) int8 the most likely bin, `far`
@@ -139,8 +145,7 @@ class ModelDistance:
                  far_min_prob: float | None = None):
         if bin_value not in BIN_VALUES:
             raise ValueError(f"bin_value must be one of {BIN_VALUES}, got {bin_value!r}")
-        if far_min_prob is not None and not 0 < far_min_prob <= 1:
-            raise ValueError(f"far_min_prob must be in (0, 1] or None, got {far_min_prob}")
+        check_far_min_prob(far_min_prob)
         self.net, self.config, self.device = net, config, torch.device(device)
         self.bf16, self.bin_value, self.far_min_prob = bf16, bin_value, far_min_prob
         self.regression = config.partition_m is None

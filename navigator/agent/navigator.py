@@ -402,12 +402,12 @@ class Navigator(SemExpDriving):
                     self.random.switch_corner(self.step)
             self.mode = "stalled"
             return self.frontier.act(xo) if by_frontier else self.random.act(xo)
-        # The network runs only where its output is used: a due prediction (see
-        # _prediction_step) is made here, not on steps that drive to a mapped target or turn
-        # in place; it stays due until a step gets here.
         if self.step < self.fallback_until_step:  # the fallback's hold (NavigatorConfig.fallback_hold_steps)
             self.mode = "random"
             return self.random.act(xo)
+        # The network runs only where its output is used: a due prediction (see
+        # _prediction_step) is made here, not on steps that drive to a mapped target or turn
+        # in place; it stays due until a step gets here.
         fresh = self._prediction_due
         if fresh:
             with self._clock.timed("distance prediction"):
