@@ -86,3 +86,26 @@ def tiny_model_store(tmp_path_factory):
     cfg = DataGenConfig(num_shards=4, episodes_per_shard=1, steps_per_episode=16, sample_every_steps=8)
     run(out, cfg, workers=1, progress=False)
     return out
+
+
+@pytest.fixture
+def learned_baseline_rows(tmp_path):
+    """A check of a learned baseline's rows in the evaluator (SemExp, SSCExp): one tiny
+    episode of `method` beside Ours-CF with the detector and the true map gives the four rows
+    and the paired difference Ours-CF − `method`, and `method` without its export flag is
+    refused."""
+    def check(method: str, export_flag: str, export_dir, max_steps: int) -> None:
+        from navigator.eval.evaluate import main as eval_main
+        from navigator.eval.records import read_records
+
+        out = tmp_path / "eval"
+        eval_main(["--methods", method, "Ours-CF", "--semantics", "detector", "gt_map", "--houses", "1",
+                   "--episodes-per-house", "1", "--max-steps", str(max_steps), "--workers", "1", "--figures", "0",
+                   export_flag, str(export_dir), "--out", str(out)])
+        log = read_records(out / "records.jsonl")
+        assert {r.record["method"] for r in log.results} == {method, f"{method}-GT", "Ours-CF", "Ours-CF-GT"}
+        assert f"Ours-CF − {method}" in (out / "report.md").read_text()
+        with pytest.raises(SystemExit):
+            eval_main(["--methods", method, "--out", str(tmp_path / "refused")])  # no export flag
+
+    return check

@@ -292,20 +292,9 @@ def test_training_checkpoints_resumes_and_exports(tmp_path, scene_kit):
 
 
 # ----------------------------------------------------------------------------- the evaluator
-def test_semexp_rows_in_the_evaluator(tmp_path):
-    from navigator.eval.evaluate import main as eval_main
-    from navigator.eval.records import read_records
-
+def test_semexp_rows_in_the_evaluator(tmp_path, learned_baseline_rows):
     save_semexp_export(SemExpNet().eval(), tmp_path / "semexp")
-    out = tmp_path / "eval"
-    eval_main(["--methods", "SemExp", "Ours-CF", "--semantics", "detector", "gt_map", "--houses", "1",
-               "--episodes-per-house", "1", "--max-steps", "40", "--workers", "1", "--figures", "0",
-               "--semexp-export", str(tmp_path / "semexp"), "--out", str(out)])
-    log = read_records(out / "records.jsonl")
-    assert {r.record["method"] for r in log.results} == {"SemExp", "SemExp-GT", "Ours-CF", "Ours-CF-GT"}
-    assert "Ours-CF − SemExp" in (out / "report.md").read_text()
-    with pytest.raises(SystemExit):
-        eval_main(["--methods", "SemExp", "--out", str(tmp_path / "e2")])  # no --semexp-export
+    learned_baseline_rows("SemExp", "--semexp-export", tmp_path / "semexp", max_steps=40)
 
 
 def test_runs_without_semexp_compare_as_before_its_setting_existed():

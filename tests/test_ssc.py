@@ -61,17 +61,6 @@ def test_tiny_completion_training_exports_and_loads(tiny_model_store, tmp_path):
         save_completion_export(DistanceUNet(UNetConfig(width=4)), tmp_path / "bad")
 
 
-def test_sscexp_rows_in_the_evaluator(tmp_path):
-    from navigator.eval.evaluate import main as eval_main
-    from navigator.eval.records import read_records
-
+def test_sscexp_rows_in_the_evaluator(tmp_path, learned_baseline_rows):
     save_completion_export(DistanceUNet(UNetConfig(num_bins=0, width=4)).eval(), tmp_path / "ssc")
-    out = tmp_path / "eval"
-    eval_main(["--methods", "SSCExp", "Ours-CF", "--semantics", "detector", "gt_map", "--houses", "1",
-               "--episodes-per-house", "1", "--max-steps", "10", "--workers", "1", "--figures", "0",
-               "--ssc-export", str(tmp_path / "ssc"), "--out", str(out)])
-    log = read_records(out / "records.jsonl")
-    assert {r.record["method"] for r in log.results} == {"SSCExp", "SSCExp-GT", "Ours-CF", "Ours-CF-GT"}
-    assert "Ours-CF − SSCExp" in (out / "report.md").read_text()
-    with pytest.raises(SystemExit):
-        eval_main(["--methods", "SSCExp", "--out", str(tmp_path / "e2")])  # no --ssc-export
+    learned_baseline_rows("SSCExp", "--ssc-export", tmp_path / "ssc", max_steps=10)
