@@ -77,3 +77,29 @@ def test_the_evaluator_passes_the_setting_to_its_model(tmp_path):
     far_plain = plain.predict(m).target_far(0)
     far_strict = strict.predict(m).target_far(0)
     assert (far_strict >= far_plain).all()  # a low threshold only adds far cells
+
+
+def test_a_partition_with_a_bin_beyond_8_m_reads_8_to_16_m_as_a_direction(tmp_path):
+    """[1, 2, 4, 8, 16, inf] (model/configs/mp3d_far16.yaml): "far" is the last bin, 16 m and
+    more, so a cell most likely in [8, 16) is a candidate with a value of about 12 m, nearer
+    than a cell read 16 m or more (32 m) and farther than one read 4-8 m."""
+    from model.export import ExportConfig, save_export
+    from model.network import DistanceUNet, UNetConfig
+    from navigator.agent.distance import ModelDistance
+
+    part = (1.0, 2.0, 4.0, 8.0, 16.0, math.inf)
+    cells = [
+        [0.02, 0.02, 0.02, 0.02, 0.90, 0.02],  # 8-16 m
+        [0.02, 0.02, 0.02, 0.02, 0.02, 0.90],  # 16 m and more
+        [0.02, 0.02, 0.02, 0.90, 0.02, 0.02],  # 4-8 m
+    ]
+    torch.manual_seed(0)
+    net = DistanceUNet(UNetConfig(width=4, num_bins=len(part)))
+    save_export(net.eval(), tmp_path / "six", ExportConfig(network=net.config, partition_m=part))
+    source = ModelDistance.from_export(tmp_path / "six")
+    assert source.partition_m == part
+    pred = Prediction(part, logits=_logits(cells), mids=source._mids)
+    assert pred.target_far(0)[0].tolist() == [False, True, False]
+    value = pred.target_value_m(0)[0]
+    assert 6.0 < value[2] < value[0] < value[1]
+    assert abs(value[0] - 12.0) < 1.5 and value[1] > 28.0
