@@ -483,7 +483,8 @@ def test_each_training_yaml_names_its_run_and_export_after_itself(config):
     assert cfg["trainer"]["default_root_dir"] in runs
     assert all(lg["init_args"]["save_dir"] == cfg["trainer"]["default_root_dir"] for lg in cfg["trainer"]["logger"])
     assert cfg["export_dir"] in (f"data/exports/{config.stem}", f"data/{config.stem}/export")
-    assert "partition_m" not in cfg.get("model", {})
+    part = cfg.get("model", {}).get("partition_m")
+    assert part is None or [float(e) for e in part] != [float(e) for e in DEFAULT_PARTITION_M]
 
 
 def test_make_help_lists_every_target_and_train_names_the_run(tmp_path):
