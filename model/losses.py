@@ -9,6 +9,10 @@
 - Pairs (sample, target) may be weighted (`pair_weight`, (B, T)): the navigator asks for the
   distance to a target only while none of it is on its map, and `target_seen` tells the
   pairs whose target already is (their distance is a distance transform of the map).
+- An optional cost on reading a cell nearer than it is (`near_cost`, weighed by the model's
+  `near_cost_weight`, default 0): the expected number of bins by which the prediction
+  falls short of the true bin. Such a reading sends the navigator after a goal that is
+  not there; reading a cell farther than it is only delays it.
 - Metrics: a bin confusion matrix accumulated over B_exp, from which per-bin precision and
   recall (the paper's table I) and per-target accuracy follow.
 """
@@ -97,6 +101,16 @@ def weighted_ce_loss(logits: torch.Tensor, bins: torch.Tensor, mask: torch.Tenso
     the masked cells only (MaskedCells)."""
     cells = MaskedCells(mask)
     return cells.mean(weighted_ce(cells.take(logits), cells.take(bins), weights), pair_weight)
+
+
+def near_cost(logits: torch.Tensor, bins: torch.Tensor) -> torch.Tensor:
+    """Per-cell expected shortfall in bins, sum_k p_k * max(y - k, 0), of logits (N, T, n_b)
+    against bins (N, T) int64 (gathered cells, MaskedCells.take): 0 where all the probability
+    is on the true bin or farther ones, y where it is all on the nearest bin."""
+    p = torch.softmax(logits.float(), dim=-1)
+    k = torch.arange(logits.shape[-1], device=logits.device)
+    shortfall = (bins.unsqueeze(-1) - k).clamp_min(0).to(p.dtype)
+    return (p * shortfall).sum(-1)
 
 
 def huber_error(pred_m: torch.Tensor, distance_m: torch.Tensor, max_distance_m: float, huber_delta_m: float = 1.0) -> torch.Tensor:

@@ -1,6 +1,6 @@
 # SSCExp's scene completion (issue 22): the distance model's UNet (width 16, context blocks
 # at 1/8, nearest upsampling) with one logit per target, trained on the mp3d distance store
-# with the label "ground-truth distance == 0" (model/train/completion.py). 10,000 steps of
+# with the label "ground-truth distance == 0" (model/train/completion.py). 5,000 steps of
 # batch 8 on a CPU; resumable like the distance model (--ckpt_path .../last.ckpt).
 #   distnav train-ssc --config model/configs/ssc.yaml      # -> data/runs/ssc/, data/exports/ssc/
 seed_everything: 0
@@ -8,7 +8,7 @@ trainer:
   accelerator: cpu
   devices: 1
   precision: bf16-mixed
-  max_steps: 10000
+  max_steps: 5000
   log_every_n_steps: 50
   val_check_interval: 1000
   limit_val_batches: 50

@@ -27,6 +27,7 @@ from model.losses import (
     confusion,
     confusion_metrics,
     huber_error,
+    near_cost,
     target_seen,
     weighted_ce,
 )
@@ -160,6 +161,7 @@ class DistanceModel(L.LightningModule):
         upsample: str = "bilinear",  # "bilinear" or "nearest": see model/network.py UNetConfig
         init_from: str | None = None,
         seen_target_weight: float = 1.0,
+        near_cost_weight: float = 0.0,  # see model/losses.py near_cost; 0: DESIGN.md's loss
         compile: bool = False,  # noqa: A002 (the CLI's name); see compile_backend
         compile_backend: str = "inductor",
     ):
@@ -172,6 +174,10 @@ class DistanceModel(L.LightningModule):
             raise ValueError(f"max_distance_m and lr must be > 0, got {max_distance_m}, {lr}")
         if not (isinstance(seen_target_weight, (int, float)) and 0 <= seen_target_weight < math.inf):
             raise ValueError(f"seen_target_weight must be a number >= 0, got {seen_target_weight!r}")
+        if not (isinstance(near_cost_weight, (int, float)) and 0 <= near_cost_weight < math.inf):
+            raise ValueError(f"near_cost_weight must be a number >= 0, got {near_cost_weight!r}")
+        if near_cost_weight and regression:
+            raise ValueError(f"near_cost_weight ({near_cost_weight}) is a cost on bins: it needs regression false")
         if lr_schedule not in LR_SCHEDULES:
             raise ValueError(f"lr_schedule must be one of {LR_SCHEDULES}, got {lr_schedule!r}")
         if warmup_steps < 0 or not 0 <= min_lr_fraction <= 1:
@@ -225,7 +231,10 @@ class DistanceModel(L.LightningModule):
             err = huber_error(cells.take(out), cells.take(dist), hp.max_distance_m)
             pred_bins = bins_from_distance(out.detach().float().clamp_min(0), self.metric_partition)
         else:
-            err = weighted_ce(cells.take(out), cells.take(bins_from_distance(dist, self.partition)), self.weights)
+            logits, true = cells.take(out), cells.take(bins_from_distance(dist, self.partition))
+            err = weighted_ce(logits, true, self.weights)
+            if hp.near_cost_weight:
+                err = err + hp.near_cost_weight * near_cost(logits, true)
             pred_bins = out.detach().argmax(2)
         loss = cells.mean(err, weight)  # the per-cell error once, for both losses
         if not torch.isfinite(loss):
