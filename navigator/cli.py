@@ -7,6 +7,7 @@
     distnav eval --config navigator/configs/val.yaml --export data/exports/default
     distnav merge data/eval/h0_19 data/eval/h20_79 --out data/eval/h0_79   # disjoint eval runs
     distnav compare data/eval/mp3d data/eval/gen_small --out data/eval/generalisation   # runs side by side
+    distnav table data/eval/mp3d_detector data/eval/mp3d_pp --out data/eval/mp3d_table_ii   # rows of one suite
     distnav bench all                  # or: bench world | data | train | nav | semexp
 
 Every job but train reads its settings from flags and from YAML (`--config`, later files
@@ -38,6 +39,7 @@ JOBS: dict[str, tuple[str, str]] = {
     "ablate": ("model.train.ablate", "the partition / regression ablation (table III): one run per variant, one table"),
     "eval": ("navigator.eval.evaluate", "score methods on ObjectNav episodes in held-out houses: SR, SPL, report"),
     "merge": ("navigator.eval.merge", "join the records of eval runs over disjoint houses (same settings) into one report"),
+    "table": ("navigator.eval.table", "table II of one suite from eval runs that scored different rows (same episodes and settings)"),
     "compare": ("navigator.eval.compare", "finished eval runs side by side (worlds, exports): one table of success, SPL, paired differences"),
     "bench": ("", "benchmarks: bench world | data | train | nav | semexp | all"),
 }
