@@ -18,7 +18,7 @@ from datagen.stage_cli import save_results, stage_parser
 from navigator import cli
 
 REPO = Path(__file__).resolve().parents[1]
-JOBS = ("data", "door-data", "inspect", "draw", "scan-report", "stats", "train", "train-doors", "train-ssc", "train-semexp", "door-metrics", "export", "ablate", "eval", "merge", "compare", "bench")
+JOBS = ("data", "door-data", "inspect", "draw", "scan-report", "stats", "train", "train-doors", "train-ssc", "train-semexp", "door-metrics", "export", "ablate", "eval", "merge", "table", "compare", "bench")
 # a tiny store: one house, one episode of 24 steps, a sample every 8: 3 samples
 TINY = {"num_shards": 1, "episodes_per_shard": 1, "steps_per_episode": 24, "sample_every_steps": 8}
 
@@ -49,6 +49,7 @@ def test_distnav_help_lists_every_job_without_importing_the_stages():
     (["eval"], ["--max-steps", "default: 500", "--value-smoothing-m", "sigma (m)", "default: data/exports/shipped", "RandomExp",
                 "--overwrite"]),
     (["merge"], ["RUN_DIR", "--out", "--overwrite", "distnav merge data/eval/h0_19 data/eval/h20_79 --out data/eval/h0_79"]),
+    (["table"], ["RUN_DIR", "--out", "--overwrite", "distnav table data/eval/mp3d_detector data/eval/mp3d_pp data/eval/mp3d_ssc"]),
     (["draw"], ["--target", "default: chair", "default: data/figures"]),
     (["stats"], ["--houses", "default: 200", "default: data/stats"]),
     (["inspect"], ["--max-samples", "default: 200"]),
