@@ -1,4 +1,4 @@
-# distnav table data/eval/archive/mp3d_detector data/eval/archive/mp3d_pp data/eval/archive/mp3d_def data/eval/archive/mp3d_ssc data/eval/archive/mp3d_gt_map data/eval/archive/mp3d_fe_gt data/eval/archive/mp3d_cf_gt_map --out data/eval/archive/mp3d_table_ii
+# distnav table data/eval/archive/mp3d_detector data/eval/archive/mp3d_pp data/eval/archive/mp3d_def data/eval/archive/mp3d_ssc data/eval/archive/mp3d_gt_map data/eval/archive/mp3d_fe_gt data/eval/archive/mp3d_cf_gt_map data/eval/archive/mp3d_pp_def_gt --out data/eval/archive/mp3d_table_ii
 runs:
 - data/eval/archive/mp3d_detector
 - data/eval/archive/mp3d_pp
@@ -7,5 +7,6 @@ runs:
 - data/eval/archive/mp3d_gt_map
 - data/eval/archive/mp3d_fe_gt
 - data/eval/archive/mp3d_cf_gt_map
+- data/eval/archive/mp3d_pp_def_gt
 out: data/eval/archive/mp3d_table_ii
 overwrite: false
