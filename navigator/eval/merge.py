@@ -140,17 +140,25 @@ def parser(prog: str | None = None):
     return ap
 
 
-def main(argv: list[str] | None = None, prog: str | None = None) -> None:
-    ap = parser(prog)
-    a = ap.parse_args(argv)
+def run_report_job(ap, a, job) -> dict:
+    """A report job's command line (merge, table): `job(runs, out, overwrite)`, its refusals as
+    usage errors (nothing is written before them), then config.yaml (without --overwrite)
+    beside the report, and the report on stdout; returns what the job returns."""
     try:
-        res = merge(list(a.runs), a.out, a.overwrite)
+        res = job(list(a.runs), a.out, a.overwrite)
     except (ValueError, OSError, OutDirLocked) as e:  # nothing written before these
         ap.error(str(e))
     saved = a.clone()
     saved.overwrite = False
     save_config(ap, saved, Path(a.out) / "config.yaml")
     print((Path(a.out) / "report.md").read_text())
+    return res
+
+
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
+    ap = parser(prog)
+    a = ap.parse_args(argv)
+    res = run_report_job(ap, a, merge)
     print(f"[merge] {len(res['records'])} runs of {len(a.runs)} folders -> {a.out}/report.md")
 
 

@@ -26,8 +26,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from datagen.stage_cli import invocation, save_config, stage_parser
-from navigator.eval.merge import RunRecords, load_run
+from datagen.stage_cli import invocation, stage_parser
+from navigator.eval.merge import RunRecords, load_run, run_report_job
 from navigator.eval.records import RECORDS_FILE, comparable, differences
 from navigator.eval.report import paired_differences, summarize, write_report
 from navigator.eval.rundir import OutDirConflict, entries
@@ -69,11 +69,12 @@ def check_joinable(runs: list[RunRecords]) -> None:
         raise TableError("no run to tabulate")
     first = runs[0]
     ref = comparable(first.log.identity, for_merge=True)
+    ref_episodes = [e.to_json() for e in first.episodes]
     owner: dict[str, Path] = {}
     models: dict[str, tuple[Path, str, dict]] = {}
     for r in runs:
         if r is not first:
-            if [e.to_json() for e in r.episodes] != [e.to_json() for e in first.episodes]:
+            if [e.to_json() for e in r.episodes] != ref_episodes:
                 mine, theirs = {e.episode_id for e in first.episodes}, {e.episode_id for e in r.episodes}
                 raise TableError(f"runs {first.folder} and {r.folder} hold other episodes ({len(mine)} and {len(theirs)}; "
                                  f"{len(mine & theirs)} ids in both): one table joins runs of the same suite; "
@@ -146,14 +147,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     ap.add_argument("--out", required=True, help="folder of report.md, results.json and config.yaml")
     ap.add_argument("--overwrite", action="store_true", help="replace a non-empty --out's files (never saved in config.yaml)")
     a = ap.parse_args(argv)
-    try:
-        res = table(list(a.runs), a.out, a.overwrite)
-    except (ValueError, OSError) as e:  # nothing written before these
-        ap.error(str(e))
-    saved = a.clone()
-    saved.overwrite = False
-    save_config(ap, saved, Path(a.out) / "config.yaml")
-    print((Path(a.out) / "report.md").read_text())
+    res = run_report_job(ap, a, table)
     print(f"[table] {len(res['summary']['methods'])} rows of {len(a.runs)} runs -> {a.out}/report.md")
 
 
