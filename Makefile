@@ -11,18 +11,20 @@ STAMP       := $(VENV)/.distnav-installed
 WORKERS     ?= 2
 PYTEST_ARGS ?=
 
+# The defaults are the default world's (mp3d, datagen/world/worlds.py): its store, model and
+# suite; the small world's are DATA=default, CONFIG=model/configs/default.yaml, SUITE=default.
 # make data:   DATA= a name in datagen/configs/ or a YAML path (its `out:` names the store)
-DATA        ?= default
+DATA        ?= mp3d
 # make train:  CONFIG= one YAML or a chain of them, in order; the run is the last one's name
-CONFIG      ?= model/configs/default.yaml
+CONFIG      ?= model/configs/mp3d.yaml
 TRAIN_ARGS  ?=
 # make eval:   SUITE= a name in navigator/configs/ or a YAML of the evaluator's settings;
-#              EXPORT= an export folder (default: the evaluator's, the shipped data/exports/shipped)
-SUITE       ?= default
+#              EXPORT= an export folder (default: the suite's, else the evaluator's data/exports/mp3d)
+SUITE       ?= mp3d
 EXPORT      ?=
 EVAL_ARGS   ?=
 # make inspect: STORE= a store folder
-STORE       ?= data/datasets/default
+STORE       ?= data/datasets/mp3d
 # make bench:  BENCH= world | data | train | nav | semexp | all
 BENCH       ?= all
 # make draw / make demo
@@ -35,7 +37,7 @@ ABLATE_ARGS ?=
 yaml_of = $(if $(filter %.yaml %.yml,$(1)),$(1),$(2)/$(1).yaml)
 RUN := $(basename $(notdir $(lastword $(CONFIG))))
 
-.PHONY: help install lint test smoke demo data inspect train train-semexp eval scan-report eval-scans ablate bench draw stats reproduce reproduce-mp3d clean clean-venv
+.PHONY: help install lint test smoke demo data inspect train train-semexp eval scan-report eval-scans ablate bench draw stats reproduce reproduce-small clean clean-venv
 
 help:
 	@echo "make install     the environment in $(VENV) (CPU torch, the package editable, test and ray extras)"
@@ -47,15 +49,15 @@ help:
 	@echo "make inspect     metadata, bin histograms and a PNG of samples of STORE=$(STORE)"
 	@echo "make train       train and export (CONFIG=$(CONFIG)) -> data/runs/<run>/, data/exports/<run>/ (<run>: the last YAML's name)"
 	@echo "make train-semexp  SemExp's PPO global policy (CONFIG_SEMEXP=$(CONFIG_SEMEXP); hours on a CPU; RESUME=1 goes on) -> data/runs/semexp/, data/exports/semexp/"
-	@echo "make eval        score the methods (SUITE=$(SUITE): navigator/configs/<name>.yaml or a YAML; EXPORT= default data/exports/shipped) -> the suite's out:, data/eval/<suite>/"
+	@echo "make eval        score the methods (SUITE=$(SUITE): navigator/configs/<name>.yaml or a YAML; EXPORT= default the suite's) -> the suite's out:, data/eval/<suite>/"
 	@echo "make scan-report  floors, areas, objects, unmapped labels, findable targets and PNGs of SCANS=DIR -> data/scan_report/"
 	@echo "make eval-scans  every method on every floor of the scans in SCANS=DIR -> data/eval/scans_<dir>/"
 	@echo "make ablate      the five partitions and the regression variant from CONFIG=$(CONFIG), one table -> data/ablate/"
 	@echo "make bench       benchmarks (BENCH=$(BENCH): world | data | train | nav | semexp | all) -> data/bench/"
 	@echo "make draw        draw one house (SPLIT=$(SPLIT), INDEX=$(INDEX), TARGET=$(TARGET)) -> $(OUT)/"
 	@echo "make stats       co-occurrence statistics over 200 procedural houses -> data/stats/"
-	@echo "make reproduce   the shipped export's recipe, one config chain (4.9 h on 2 cores) -> data/exports/context/"
-	@echo "make reproduce-mp3d  the mp3d world's store and model, resumable (hours on a CPU) -> data/exports/mp3d/"
+	@echo "make reproduce   the default export's recipe (data/exports/mp3d): the mp3d store and model, resumable (hours on a CPU) -> data/exports/mp3d_reproduced/"
+	@echo "make reproduce-small  the small world's export's recipe (data/exports/shipped), one config chain (4.9 h on 2 cores) -> data/exports/context/"
 	@echo "make clean       delete the generated outputs under data/ (everything git ignores there)"
 	@echo "make clean-venv  delete the environment"
 
@@ -91,7 +93,7 @@ smoke: $(STAMP)
 # houses drawn, a dataset made and inspected, a model trained and exported, episodes scored.
 demo: $(STAMP)
 	rm -rf data/demo
-	$(DISTNAV) draw --split $(SPLIT) --count 2 --target $(TARGET) --out data/demo/figures
+	$(DISTNAV) draw --world small --split $(SPLIT) --count 2 --target $(TARGET) --out data/demo/figures
 	$(DISTNAV) data --config datagen/configs/demo.yaml --workers $(WORKERS)
 	$(DISTNAV) inspect data/demo/dataset --png data/demo/figures/samples.png --target $(TARGET)
 	$(DISTNAV) train --config model/configs/demo.yaml
@@ -138,7 +140,7 @@ draw: $(STAMP)
 stats: $(STAMP)
 	$(DISTNAV) stats --houses 200
 
-# The recipe of the shipped export (data/exports/shipped/TRAINING.md) as one config chain:
+# The recipe of the small world's export (data/exports/shipped/TRAINING.md) as one config chain:
 # each training stage's YAMLs are those of the stage before plus its own (the header of
 # model/configs/context.yaml says what each adds):
 #   1. distnav data --config datagen/configs/default.yaml                  -> data/datasets/default
@@ -157,7 +159,7 @@ last_ckpt = ckpt=$$(ls -t data/runs/$(1)/tb/version_*/checkpoints/last.ckpt 2>/d
 	test -n "$$ckpt" || { echo "$@: no data/runs/$(1)/tb/version_*/checkpoints/last.ckpt: the $(1) stage did not finish" >&2; exit 1; }
 # a stage is done when its export exists
 done = test -f data/exports/$(1)/config.json && echo "[reproduce] $(1): data/exports/$(1) exists, skipped"
-reproduce: $(STAMP)
+reproduce-small: $(STAMP)
 	$(DISTNAV) data --config datagen/configs/default.yaml --workers $(WORKERS)
 	@$(call done,default) || $(DISTNAV) train $(call chain,1) $(TRAIN_ARGS)
 	@$(call done,continue) || { $(call last_ckpt,default); \
@@ -167,17 +169,19 @@ reproduce: $(STAMP)
 		$(DISTNAV) train $(call chain,3) --ckpt_path "$$ckpt" $(TRAIN_ARGS); }
 	@$(call done,context) || { $(call last_ckpt,extra); \
 		$(DISTNAV) train $(call chain,4) --model.init_from "$$ckpt" $(TRAIN_ARGS); }
-	@echo "[reproduce] data/exports/context: compare it with data/exports/shipped (make eval SUITE=val EXPORT=data/exports/context)"
+	@echo "[reproduce-small] data/exports/context: compare it with data/exports/shipped (make eval SUITE=val EXPORT=data/exports/context)"
 
-# The mp3d world's model (issue 20): its 300,000-sample store (resumes by itself), then
-# model/configs/mp3d.yaml, resumed from the newest data/runs/mp3d last.ckpt when an earlier
-# run was killed (it trains for hours on a CPU); done when data/exports/mp3d exists. A run
-# that ends on its max_time guard exports what it has: delete data/exports/mp3d to train on.
-reproduce-mp3d: $(STAMP)
+# The recipe of the default export (data/exports/mp3d/TRAINING.md): the mp3d world's
+# 300,000-sample store (resumes by itself), then model/configs/mp3d.yaml, resumed from the
+# newest data/runs/mp3d last.ckpt when an earlier run was killed (it trains for hours on a
+# CPU), exported to data/exports/mp3d_reproduced (never over the tracked data/exports/mp3d:
+# compare with it); done when that export exists. A run that ends on its max_time guard
+# exports what it has: delete data/exports/mp3d_reproduced to train on.
+reproduce: $(STAMP)
 	$(DISTNAV) data --config datagen/configs/mp3d.yaml --workers $(WORKERS)
-	@$(call done,mp3d) || { ckpt=$$(ls -t data/runs/mp3d/tb/version_*/checkpoints/last.ckpt 2>/dev/null | head -n 1); \
-		$(DISTNAV) train --config model/configs/mp3d.yaml $${ckpt:+--ckpt_path "$$ckpt"} $(TRAIN_ARGS); }
-	@echo "[reproduce-mp3d] data/exports/mp3d: make eval SUITE=mp3d_val, then SUITE=mp3d"
+	@$(call done,mp3d_reproduced) || { ckpt=$$(ls -t data/runs/mp3d/tb/version_*/checkpoints/last.ckpt 2>/dev/null | head -n 1); \
+		$(DISTNAV) train --config model/configs/mp3d.yaml --export_dir data/exports/mp3d_reproduced $${ckpt:+--ckpt_path "$$ckpt"} $(TRAIN_ARGS); }
+	@echo "[reproduce] data/exports/mp3d_reproduced: compare it with data/exports/mp3d (make eval SUITE=mp3d_val EXPORT=data/exports/mp3d_reproduced)"
 
 # Generated outputs are what git ignores under data/ (.gitignore keeps the shipped export,
 # data/README.md and the quoted evaluation reports tracked).

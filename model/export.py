@@ -1,7 +1,7 @@
 """Exported models: a folder with `config.json` and `model.safetensors` (no pickle).
 
     save_export(net, "data/exports/default", ExportConfig(network=net.config, partition_m=(1, 2, 4, 8, inf)))
-    net, cfg = load_export("data/exports/shipped")      # no Lightning needed
+    net, cfg = load_export("data/exports/mp3d")         # no Lightning needed
 
 config.json holds everything needed to rebuild and use the network: format version, the
 architecture (UNetConfig), the distance partition (or regression with its maximum), the

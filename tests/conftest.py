@@ -83,7 +83,7 @@ def tiny_model_store(tmp_path_factory):
     from datagen.dataset.generate import DataGenConfig, run
 
     out = tmp_path_factory.mktemp("model_data") / "tiny.zarr"
-    cfg = DataGenConfig(num_shards=4, episodes_per_shard=1, steps_per_episode=16, sample_every_steps=8)
+    cfg = DataGenConfig(world="small", num_shards=4, episodes_per_shard=1, steps_per_episode=16, sample_every_steps=8)
     run(out, cfg, workers=1, progress=False)
     return out
 
@@ -99,7 +99,7 @@ def learned_baseline_rows(tmp_path):
         from navigator.eval.records import read_records
 
         out = tmp_path / "eval"
-        eval_main(["--methods", method, "Ours-CF", "--semantics", "detector", "gt_map", "--houses", "1",
+        eval_main(["--world", "small", "--methods", method, "Ours-CF", "--semantics", "detector", "gt_map", "--houses", "1",
                    "--episodes-per-house", "1", "--max-steps", str(max_steps), "--workers", "1", "--figures", "0",
                    export_flag, str(export_dir), "--out", str(out)])
         log = read_records(out / "records.jsonl")

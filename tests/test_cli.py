@@ -20,7 +20,7 @@ from navigator import cli
 REPO = Path(__file__).resolve().parents[1]
 JOBS = ("data", "door-data", "inspect", "draw", "scan-report", "stats", "train", "train-doors", "train-ssc", "train-semexp", "door-metrics", "export", "ablate", "eval", "merge", "table", "compare", "bench")
 # a tiny store: one house, one episode of 24 steps, a sample every 8: 3 samples
-TINY = {"num_shards": 1, "episodes_per_shard": 1, "steps_per_episode": 24, "sample_every_steps": 8}
+TINY = {"world": "small", "num_shards": 1, "episodes_per_shard": 1, "steps_per_episode": 24, "sample_every_steps": 8}
 
 
 def help_of(capsys, monkeypatch, *argv: str) -> str:
@@ -46,7 +46,7 @@ def test_distnav_help_lists_every_job_without_importing_the_stages():
 
 @pytest.mark.parametrize("argv, shown", [
     (["data"], ["--num-shards", "null: 600, or one per floor of --scenes-dir", "--min-band-overlap-m", "metres", "default: 0.1", "--config", "--print_config"]),
-    (["eval"], ["--max-steps", "default: 500", "--value-smoothing-m", "sigma (m)", "default: data/exports/shipped", "RandomExp",
+    (["eval"], ["--max-steps", "default: 500", "--value-smoothing-m", "sigma (m)", "default: data/exports/mp3d", "--world", "default: mp3d", "RandomExp",
                 "--overwrite"]),
     (["merge"], ["RUN_DIR", "--out", "--overwrite", "distnav merge data/eval/h0_19 data/eval/h20_79 --out data/eval/h0_79"]),
     (["table"], ["RUN_DIR", "--out", "--overwrite", "distnav table data/eval/mp3d_detector data/eval/mp3d_pp data/eval/mp3d_ssc"]),
@@ -54,9 +54,9 @@ def test_distnav_help_lists_every_job_without_importing_the_stages():
     (["stats"], ["--houses", "default: 200", "default: data/stats"]),
     (["inspect"], ["--max-samples", "default: 200"]),
     (["export"], ["--limit-val-batches", "default: 60", "default: bf16-mixed"]),
-    (["ablate"], ["--train-config", "model/configs/default.yaml", "default: data/ablate"]),
+    (["ablate"], ["--train-config", "model/configs/mp3d.yaml", "default: data/ablate"]),
     (["bench", "world"], ["--houses", "default: 40", "default: data/bench/world"]),
-    (["bench", "nav"], ["--max-steps", "default: 200", "(actions)", "default: data/exports/shipped"]),
+    (["bench", "nav"], ["--max-steps", "default: 200", "(actions)", "default: data/exports/mp3d"]),
     (["bench", "data"], ["--shards", "default: 4", "default: data/bench/data"]),
     (["bench", "train"], ["--batch", "default: 8", "samples per step", "default: data/bench/train"]),
 ])
@@ -100,7 +100,7 @@ def test_data_from_yaml_and_from_flags_make_the_same_store_and_save_its_config(t
     assert saved == {**yaml.safe_load(config_path(tmp_path / "flags.zarr").read_text()), "out": str(tmp_path / "yaml.zarr")}
     assert {k: saved[k] for k in TINY} == TINY and saved["split"] == "train" and saved["workers"] == 1
     root = open_store(tmp_path / "yaml.zarr")
-    assert root.attrs["config"] == {**DataGenConfig().__dict__, **TINY} and root["complete"][...].all()
+    assert root.attrs["config"] == {**DataGenConfig(world="small").__dict__, **TINY} and root["complete"][...].all()
     np.testing.assert_array_equal(root["step"][...], [8, 16, 24])
 
 
@@ -123,13 +123,13 @@ def test_eval_refuses_a_bad_value_naming_it(tmp_path, capsys):
 
 
 def test_eval_never_imports_lightning_and_saves_its_config(tmp_path):
-    """`distnav eval` with the shipped export (Ours-CF) and a baseline, one episode of 5
+    """`distnav eval` with the default export (data/exports/mp3d; Ours-CF) and a baseline, one episode of 5
     steps, in a fresh process: Lightning is never imported, and <out>/config.yaml is the
     resolved settings, which `--config` reads back."""
     out = tmp_path / "eval"
     probe = (
         "import sys; from navigator import cli; "
-        f"cli.main(['eval', '--out', {str(out)!r}, '--houses', '1', '--episodes-per-house', '1', '--max-steps', '5', "
+        f"cli.main(['eval', '--out', {str(out)!r}, '--world', 'small', '--houses', '1', '--episodes-per-house', '1', '--max-steps', '5', "
         "'--methods', 'RandomExp', 'Ours-CF', '--semantics', 'detector', '--figures', '0', '--workers', '1']); "
         "print('lightning' in sys.modules, 'pytorch_lightning' in sys.modules)"
     )
@@ -137,7 +137,7 @@ def test_eval_never_imports_lightning_and_saves_its_config(tmp_path):
     assert res.returncode == 0, res.stderr[-3000:]
     assert res.stdout.splitlines()[-1] == "False False"
     saved = yaml.safe_load((out / "config.yaml").read_text())
-    assert saved["methods"] == ["RandomExp", "Ours-CF"] and saved["max_steps"] == 5 and saved["export"] == "data/exports/shipped"
+    assert saved["methods"] == ["RandomExp", "Ours-CF"] and saved["max_steps"] == 5 and saved["export"] == "data/exports/mp3d"
     from navigator.eval.evaluate import parser
 
     again = parser().parse_args(["--config", str(out / "config.yaml")])
@@ -166,7 +166,7 @@ def test_named_eval_suites_resolve_to_valid_settings(config):
     from navigator.eval.evaluate import parser
 
     a = parser().parse_args(["--config", str(config)])
-    SuiteConfig(split=a.split, first_house=a.first_house, num_houses=a.houses, episodes_per_house=a.episodes_per_house,
+    SuiteConfig(world=a.world, split=a.split, first_house=a.first_house, num_houses=a.houses, episodes_per_house=a.episodes_per_house,
                 max_steps=a.max_steps, seed=a.seed)
     assert a.out in (f"data/eval/{config.stem}", f"data/{config.stem}/eval")
 

@@ -17,7 +17,7 @@ from datagen.dataset.store import open_store
 from datagen.stage_cli import FieldError, checked, stage_parser
 from navigator import cli
 
-TINY = ["--num-shards", "1", "--episodes-per-shard", "1", "--steps-per-episode", "8", "--sample-every-steps", "8", "--workers", "1"]
+TINY = ["--world", "small", "--num-shards", "1", "--episodes-per-shard", "1", "--steps-per-episode", "8", "--sample-every-steps", "8", "--workers", "1"]
 
 
 def fails(capsys, argv: list[str], main=generate.main) -> str:
@@ -154,8 +154,8 @@ def test_every_datagen_field_is_type_and_range_checked(field, value, named):
 
 
 def test_an_int_for_a_float_field_is_recorded_as_that_float():
-    cfg = DataGenConfig(frontier_fraction=1, min_band_overlap_m=0)
-    assert dataclasses.asdict(cfg) == dataclasses.asdict(DataGenConfig(frontier_fraction=1.0, min_band_overlap_m=0.0))
+    cfg = DataGenConfig(world="small", frontier_fraction=1, min_band_overlap_m=0)
+    assert dataclasses.asdict(cfg) == dataclasses.asdict(DataGenConfig(world="small", frontier_fraction=1.0, min_band_overlap_m=0.0))
     assert isinstance(cfg.frontier_fraction, float) and isinstance(cfg.min_band_overlap_m, float)
 
 
@@ -169,7 +169,7 @@ def test_run_options_are_checked_before_anything_is_written(tmp_path, capsys, kw
     with pytest.raises(FieldError, match=named):
         RunOptions(**kwargs)
     with pytest.raises(FieldError, match=named):
-        run(tmp_path / "s.zarr", DataGenConfig(num_shards=1, episodes_per_shard=1, steps_per_episode=8), progress=False, **kwargs)
+        run(tmp_path / "s.zarr", DataGenConfig(world="small", num_shards=1, episodes_per_shard=1, steps_per_episode=8), progress=False, **kwargs)
     flag = {"workers": "--workers", "backend": "--backend", "address": "--address"}
     (key, value), = kwargs.items()
     args = ["--out", str(tmp_path / "s.zarr"), *TINY, "--backend", "local", flag[key], str(value)]
@@ -190,14 +190,14 @@ def test_an_out_that_is_no_store_is_refused_untouched(tmp_path, capsys):
     assert f"--out {a_file} is a file" in fails(capsys, ["--out", str(a_file), *TINY])
     assert a_file.read_text() == "hello"
     with pytest.raises(StoreFolderError, match="not a distnav store"):
-        run(folder, DataGenConfig(num_shards=1, episodes_per_shard=1, steps_per_episode=8), progress=False)
+        run(folder, DataGenConfig(world="small", num_shards=1, episodes_per_shard=1, steps_per_episode=8), progress=False)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt", "photos"]
 
 
 def test_an_empty_folder_becomes_the_store(tmp_path):
     out = tmp_path / "empty"
     out.mkdir()
-    summary = run(out, DataGenConfig(num_shards=1, episodes_per_shard=1, steps_per_episode=8), progress=False)
+    summary = run(out, DataGenConfig(world="small", num_shards=1, episodes_per_shard=1, steps_per_episode=8), progress=False)
     assert summary["complete_shards"] == 1 and open_store(out)["complete"][...].all()
 
 

@@ -22,10 +22,11 @@ from datagen.explore.mapper import MapperConfig
 from datagen.world.geodesic import findable_distance_maps, findable_ids, target_distance_maps
 from datagen.world.houses import generate_house_with_topdown, house_seed
 from datagen.world.window import crop_window
+from datagen.world.worlds import DEFAULT_WORLD
 
 TARGET_INDEX = {"chair": 0, "couch": 1, "potted plant": 2, "bed": 3, "toilet": 4, "tv": 5}
 
-TINY = DataGenConfig(num_shards=3, episodes_per_shard=1, steps_per_episode=16, sample_every_steps=8, frontier_fraction=0.5)
+TINY = DataGenConfig(world="small", num_shards=3, episodes_per_shard=1, steps_per_episode=16, sample_every_steps=8, frontier_fraction=0.5)
 ARRAYS = ("maps", "window_rc", "agent_rc", "pose", "house", "episode", "step")
 
 
@@ -202,9 +203,9 @@ def test_bad_stores_get_clear_errors(tmp_path, tiny_store):
     with pytest.raises(ValueError, match="format_version 0"):
         open_store(tmp_path / "old.zarr")
     with pytest.raises(ValueError, match="exceed split 'val'"):
-        DataGenConfig(split="val", first_house=99_990, num_shards=20)
+        DataGenConfig(world="small", split="val", first_house=99_990, num_shards=20)
     with pytest.raises(ValueError, match="split must be one of"):
-        DataGenConfig(split="holdout")
+        DataGenConfig(world="small", split="holdout")
 
 
 def test_inspect_histograms_and_png(tiny_store, tmp_path):
@@ -254,7 +255,7 @@ def test_data_from_a_directory_of_imported_scans(tmp_path):
     scans.mkdir()
     for name in ("room_a", "room_b"):
         _write_scan_room(scans, name)
-    cfg = dataclasses.replace(TINY, num_shards=2, scenes_dir=str(scans))
+    cfg = dataclasses.replace(TINY, world=DEFAULT_WORLD, num_shards=2, scenes_dir=str(scans))
     out = tmp_path / "scans.zarr"
     summary = run(out, cfg, workers=1, progress=False)
     assert summary["samples"] == cfg.num_samples and summary["houses"] == 2
@@ -298,26 +299,26 @@ def test_ground_truth_measures_to_the_findable_instances(scene_kit):
     plain = _counter_room(scene_kit(), with_counter_plant=False)
     want = target_distance_maps(plain, compute_topdown(plain))
     mcfg = MapperConfig()
-    got = ground_truth(DataGenConfig(), scene, td, mcfg)
+    got = ground_truth(DataGenConfig(world="small"), scene, td, mcfg)
     p, tv = TARGET_INDEX["potted plant"], TARGET_INDEX["tv"]
     np.testing.assert_allclose(got[p], want[p], atol=1e-5)
     np.testing.assert_array_equal(got[TARGET_INDEX["chair"]], want[TARGET_INDEX["chair"]])
     assert np.isinf(got[tv]).all() and got.dtype == np.float32
-    every = ground_truth(DataGenConfig(gt_targets="all"), scene, td, mcfg)
+    every = ground_truth(DataGenConfig(world="small", gt_targets="all"), scene, td, mcfg)
     np.testing.assert_array_equal(every, target_distance_maps(scene, td))
     assert np.isfinite(every[tv]).any() and (every[p] < got[p] - 1.0).any()  # the counter plant is nearer
     # the band follows the mapper: a camera raised to 1.5 m sees the counter plant and the tv
     from datagen.world.camera import CameraConfig
 
     tall_cam = MapperConfig(camera=CameraConfig(height_m=1.5))
-    np.testing.assert_array_equal(ground_truth(DataGenConfig(), scene, td, tall_cam), every)
+    np.testing.assert_array_equal(ground_truth(DataGenConfig(world="small"), scene, td, tall_cam), every)
     assert len(findable_ids(scene, "potted plant", (0.25, 0.89), 0.1)) == 1
 
 
 def test_ground_truth_options_are_validated():
     with pytest.raises(ValueError, match="gt_targets"):
-        DataGenConfig(gt_targets="some")
+        DataGenConfig(world="small", gt_targets="some")
     with pytest.raises(ValueError, match="min_band_overlap_m"):
-        DataGenConfig(min_band_overlap_m=-0.1)
+        DataGenConfig(world="small", min_band_overlap_m=-0.1)
     with pytest.raises(ValueError, match="band_m"):
         findable_ids(None, "chair", (0.9, 0.25), 0.1)

@@ -113,7 +113,7 @@ def test_ours_def_with_a_learned_classifier_beside_the_door_masks(tmp_path):
 
     save_door_export(DoorNet(DoorNetConfig(width=4)).eval(), tmp_path / "doors")
     out = tmp_path / "eval"
-    eval_main(["--methods", "Ours-DEF", "Ours-DEF-oracle", "--semantics", "detector", "--houses", "1",
+    eval_main(["--world", "small", "--methods", "Ours-DEF", "Ours-DEF-oracle", "--semantics", "detector", "--houses", "1",
                "--episodes-per-house", "1", "--max-steps", "12", "--workers", "1", "--figures", "0",
                "--door-export", str(tmp_path / "doors"), "--out", str(out)])
     log = read_records(out / "records.jsonl")

@@ -13,8 +13,8 @@ from datagen.world.houses import generate_house_with_topdown
 
 
 def test_draw_command_writes_png(tmp_path, capsys):
-    draw_main(["--split", "val", "--index", "2", "--target", "bed", "--out", str(tmp_path)])
-    path = tmp_path / "house_val_0002_bed.png"
+    draw_main(["--world", "small", "--split", "val", "--index", "2", "--target", "bed", "--out", str(tmp_path)])
+    path = tmp_path / "house_small_val_0002_bed.png"
     assert path.exists()
     img = cv2.imread(str(path))
     assert img is not None and img.shape[1] > 2 * img.shape[0]  # three panels side by side

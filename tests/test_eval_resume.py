@@ -56,7 +56,7 @@ def export(tmp_path_factory) -> Path:
 
 
 def config(export: Path, out: Path, first_house: int = 0, houses: int = 2, **kw) -> EvalConfig:
-    suite = SuiteConfig(split="val", first_house=first_house, num_houses=houses, episodes_per_house=1,
+    suite = SuiteConfig(world="small", split="val", first_house=first_house, num_houses=houses, episodes_per_house=1,
                         max_steps=kw.pop("max_steps", 15))
     return EvalConfig(export=str(export), out=str(out), suite=suite, methods=kw.pop("methods", ("RandomExp", "Ours-CF")),
                       semantics=("detector",), workers=1, figures=0, **kw)
@@ -65,7 +65,7 @@ def config(export: Path, out: Path, first_house: int = 0, houses: int = 2, **kw)
 def argv(cfg: EvalConfig) -> list[str]:
     """The command line of `cfg` (what config() sets; the rest are the defaults)."""
     s = cfg.suite
-    return ["--export", cfg.export, "--out", cfg.out, "--split", s.split, "--first-house", str(s.first_house),
+    return ["--export", cfg.export, "--out", cfg.out, "--world", s.world, "--split", s.split, "--first-house", str(s.first_house),
             "--houses", str(s.num_houses), "--episodes-per-house", str(s.episodes_per_house), "--max-steps", str(s.max_steps),
             "--methods", *cfg.methods, "--semantics", *cfg.semantics, "--figures", str(cfg.figures),
             "--workers", str(cfg.workers)]
@@ -279,16 +279,16 @@ def test_a_second_evaluator_into_the_same_out_fails_at_once(export, tmp_path):
 
 # -- ids and merge --------------------------------------------------------------------------
 def test_episode_ids_are_unique_across_suites_and_house_ranges_compose():
-    both = make_episodes(SuiteConfig(split="val", num_houses=2, episodes_per_house=2))
-    first = make_episodes(SuiteConfig(split="val", first_house=0, num_houses=1, episodes_per_house=2))
-    second = make_episodes(SuiteConfig(split="val", first_house=1, num_houses=1, episodes_per_house=2))
+    both = make_episodes(SuiteConfig(world="small", split="val", num_houses=2, episodes_per_house=2))
+    first = make_episodes(SuiteConfig(world="small", split="val", first_house=0, num_houses=1, episodes_per_house=2))
+    second = make_episodes(SuiteConfig(world="small", split="val", first_house=1, num_houses=1, episodes_per_house=2))
     assert first + second == both  # a house's episodes do not depend on the suite's other houses
     assert [e.episode_id for e in both] == [100000000, 100000001, 100000100, 100000101]
-    test = make_episodes(SuiteConfig(split="test", num_houses=1, episodes_per_house=2))
+    test = make_episodes(SuiteConfig(world="small", split="test", num_houses=1, episodes_per_house=2))
     assert not {e.episode_id for e in test} & {e.episode_id for e in both}
     assert episode_seed(first[0], "RandomExp") != episode_seed(second[0], "RandomExp")
     with pytest.raises(ValueError, match=r"episodes_per_house \(--episodes-per-house\) must be <= 100"):
-        SuiteConfig(episodes_per_house=101)
+        SuiteConfig(world="small", episodes_per_house=101)
 
 
 def test_merge_of_disjoint_runs_is_the_run_over_both_and_refuses_what_does_not_fit(reference, export, tmp_path, capsys):

@@ -47,7 +47,7 @@ def tiny_export_eval(tmp_path_factory):
 
 
 # -- episodes ------------------------------------------------------------------------------
-SUITE = SuiteConfig(num_houses=2, episodes_per_house=4, seed=3)
+SUITE = SuiteConfig(world="small", num_houses=2, episodes_per_house=4, seed=3)
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +58,7 @@ def suite_episodes():
 def test_make_episodes_is_deterministic_and_seeded(suite_episodes):
     assert len(suite_episodes) == SUITE.num_houses * SUITE.episodes_per_house
     assert make_episodes(SUITE) == suite_episodes
-    other = make_episodes(SuiteConfig(num_houses=2, episodes_per_house=4, seed=4))
+    other = make_episodes(SuiteConfig(world="small", num_houses=2, episodes_per_house=4, seed=4))
     assert [e.start for e in other] != [e.start for e in suite_episodes]
     # ids: house seed * 100 + the index in the house (unique across suites and splits)
     assert [e.episode_id for e in suite_episodes] == [s * 100 + k for s in (1_100_000, 1_100_001) for k in range(4)]
@@ -68,9 +68,9 @@ def test_episodes_are_in_test_houses(suite_episodes):
     lo, hi = SPLIT_SEEDS["test"]
     assert all(lo <= e.house_seed < hi for e in suite_episodes)
     assert sorted({e.house_seed for e in suite_episodes}) == [lo, lo + 1]
-    eps = make_episodes(SuiteConfig(first_house=5, num_houses=1, episodes_per_house=1))
+    eps = make_episodes(SuiteConfig(world="small", first_house=5, num_houses=1, episodes_per_house=1))
     assert [e.house_seed for e in eps] == [lo + 5]
-    val = make_episodes(SuiteConfig(split="val", num_houses=1, episodes_per_house=1))
+    val = make_episodes(SuiteConfig(world="small", split="val", num_houses=1, episodes_per_house=1))
     assert SPLIT_SEEDS["val"][0] <= val[0].house_seed < SPLIT_SEEDS["val"][1]
 
 
@@ -79,7 +79,7 @@ def test_starts_are_outside_the_margin_and_geodesic_matches(suite_episodes):
     houses = {}
     for e in suite_episodes:
         if e.house_seed not in houses:
-            houses[e.house_seed] = load_house(e.house_seed)
+            houses[e.house_seed] = load_house(e.house_seed, world="small")
         scene, td, gt = houses[e.house_seed]
         near = findable_distance_maps(SUITE, scene, td, gt)
         r, c = td.grid.cell_index(np.array(e.start[:2]))
@@ -138,7 +138,7 @@ def test_goals_cycle_through_categories(suite_episodes):
     expected = []
     for i in range(SUITE.num_houses):
         nxt = i * SUITE.episodes_per_house % 6
-        scene, td, gt = load_house(house_seed("test", i))
+        scene, td, gt = load_house(house_seed("test", i), world="small")
         near = findable_distance_maps(SUITE, scene, td, gt)
         ok = np.isfinite(near) & (near >= min_d) & (gt >= min_d)
         present = [t for t in range(6) if ok[t][td.traversable].any()]
@@ -150,8 +150,8 @@ def test_goals_cycle_through_categories(suite_episodes):
     assert [e.goal for e in suite_episodes] == expected
     assert len({e.goal for e in suite_episodes}) >= 4  # the cycle spreads the goals
     # house 1 of a suite that starts there begins the cycle where it does in the suite from house 0
-    scene, td, gt = load_house(house_seed("test", 1))
-    alone = house_episodes(SuiteConfig(first_house=1, num_houses=1, episodes_per_house=4, seed=3), 0, scene, td, gt)
+    scene, td, gt = load_house(house_seed("test", 1), world="small")
+    alone = house_episodes(SuiteConfig(world="small", first_house=1, num_houses=1, episodes_per_house=4, seed=3), 0, scene, td, gt)
     assert alone == suite_episodes[4:]
 
 
@@ -176,9 +176,9 @@ def test_corrupted_episode_file(tmp_path, text):
 
 def test_suite_config_validation():
     with pytest.raises(ValueError, match="train"):
-        SuiteConfig(split="train")
+        SuiteConfig(world="small", split="train")
     with pytest.raises(ValueError, match="'nope'"):
-        SuiteConfig(split="nope")
+        SuiteConfig(world="small", split="nope")
     for bad in ({"num_houses": 0}, {"episodes_per_house": 0}, {"success_distance_m": 0.0}, {"max_steps": 0}):
         with pytest.raises(ValueError):
             SuiteConfig(**bad)
@@ -215,7 +215,7 @@ def test_the_report_compares_ours_with_the_baselines_and_the_oracle_with_random(
 # -- evaluate end to end -------------------------------------------------------------------
 def eval_config(export, out, workers):
     return EvalConfig(
-        export=str(export), out=str(out), suite=SuiteConfig(num_houses=1, episodes_per_house=2, max_steps=25),
+        export=str(export), out=str(out), suite=SuiteConfig(world="small", num_houses=1, episodes_per_house=2, max_steps=25),
         methods=("RandomExp", "Ours-CF"), semantics=("detector",), workers=workers, figures=1,
     )
 
@@ -378,7 +378,7 @@ def test_the_papers_gt_map_is_the_truth_in_the_explored_area_and_the_map_elsewhe
     from datagen.world.simulator import SimConfig, Simulator
     from navigator.eval.oracles import OracleSemanticMap
 
-    scene, td, _ = load_house(house_seed("test", 1))
+    scene, td, _ = load_house(house_seed("test", 1), world="small")
     free = np.argwhere(td.traversable)
     x, y = td.grid.cell_center_m(*free[len(free) // 2])
     sim = Simulator(scene, td, SimConfig(semantic_mode="detector"), rng=np.random.default_rng(0))
@@ -420,7 +420,7 @@ def test_with_the_true_map_every_mapped_goal_cell_is_a_target():
     from navigator.agent.navigator import Navigator
     from navigator.eval.oracles import OracleSemanticMap
 
-    scene, td, _ = load_house(house_seed("test", 1))
+    scene, td, _ = load_house(house_seed("test", 1), world="small")
     free = np.argwhere(td.traversable)
     x, y = td.grid.cell_center_m(*free[len(free) // 2])
     navs = {}

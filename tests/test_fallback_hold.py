@@ -36,8 +36,8 @@ class FarFirst:
 
 @pytest.fixture(scope="module")
 def house():
-    scene, td, gt = load_house(house_seed("test", 0))
-    suite = SuiteConfig(num_houses=1, episodes_per_house=3, max_steps=300)
+    scene, td, gt = load_house(house_seed("test", 0), world="small")
+    suite = SuiteConfig(world="small", num_houses=1, episodes_per_house=3, max_steps=300)
     return SimpleNamespace(scene=scene, td=td, gt=gt, episodes=make_episodes(suite))
 
 

@@ -24,7 +24,7 @@ from model.train.datamodule import DistanceDataModule
 from model.train.dataset import ShardSamples
 from model.train.module import DistanceModel
 
-TINY = DataGenConfig(num_shards=3, episodes_per_shard=1, steps_per_episode=16, sample_every_steps=8, frontier_fraction=0.5)
+TINY = DataGenConfig(world="small", num_shards=3, episodes_per_shard=1, steps_per_episode=16, sample_every_steps=8, frontier_fraction=0.5)
 
 # the object of shard 1 (house seed 1) of each kind, and the array an error names for it
 OBJECTS = {

@@ -30,7 +30,7 @@ from datagen.dataset.lock import OrphanedWorkerError, StoreFolderError, StoreLoc
 from datagen.dataset.store import StoreLayout, create_store, open_store
 
 REPO = Path(__file__).resolve().parents[1]
-TINY = DataGenConfig(num_shards=3, episodes_per_shard=1, steps_per_episode=8, sample_every_steps=8)
+TINY = DataGenConfig(world="small", num_shards=3, episodes_per_shard=1, steps_per_episode=8, sample_every_steps=8)
 
 # shard 0 runs; the others wait for the gate file (in whichever process runs them)
 GATED = """

@@ -70,13 +70,13 @@ def tiny_export(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def house():
-    scene, td, gt = load_house(house_seed("test", 0))
+    scene, td, gt = load_house(house_seed("test", 0), world="small")
     return SimpleNamespace(scene=scene, td=td, gt=gt)
 
 
 @pytest.fixture(scope="module")
 def episodes(house):
-    suite = SuiteConfig(num_houses=1, episodes_per_house=3, max_steps=300)
+    suite = SuiteConfig(world="small", num_houses=1, episodes_per_house=3, max_steps=300)
     eps = make_episodes(suite)
     assert eps and all(e.house_seed == house_seed("test", 0) for e in eps)
     return suite, eps
@@ -603,7 +603,7 @@ def test_predict_interval(house, episodes):
     mid-term goal is re-chosen on each step with a new prediction, and in between only when
     there is no goal (the last one reached or failed)."""
     suite, eps = episodes
-    suite = SuiteConfig(num_houses=1, episodes_per_house=3, max_steps=60)
+    suite = SuiteConfig(world="small", num_houses=1, episodes_per_house=3, max_steps=60)
     target_on_cadence = 0
     for spec in eps[:3]:
         src = Counting(OracleDistance(house.gt, house.td.grid))
@@ -685,7 +685,7 @@ def test_run_episode_against_a_scripted_navigator(house, oracle_runs):
     spec, _, actions, _ = next(r for r in oracle_runs if r[1]["success"])
     moves = actions[:-1]
     assert STOP not in moves and MOVE_FORWARD in moves
-    suite = SuiteConfig(num_houses=1, max_steps=300)
+    suite = SuiteConfig(world="small", num_houses=1, max_steps=300)
     # 1. the successful run's moves, then STOP
     nav = Scripted(moves)
     got = run_episode(nav, gt_sim(house), spec, house.gt, suite)
@@ -699,7 +699,7 @@ def test_run_episode_against_a_scripted_navigator(house, oracle_runs):
     assert got["spl"] == pytest.approx(min(1.0, spec.geodesic_m / p), abs=1e-6)
     assert got["final_distance_m"] == pytest.approx(d)
     # 2. the same moves without the STOP: the step limit ends it, no success
-    short = SuiteConfig(num_houses=1, max_steps=len(moves))
+    short = SuiteConfig(world="small", num_houses=1, max_steps=len(moves))
     got = run_episode(Scripted(moves), gt_sim(house), spec, house.gt, short)
     assert not got["stopped"] and not got["success"] and got["spl"] == 0.0 and got["steps"] == len(moves)
     assert got["path_m"] == pytest.approx(p, abs=5e-4)
@@ -809,7 +809,7 @@ def test_value_smoothing_reaches_the_goal_choice(house, episodes):
     from navigator.agent.distance import smooth_value
 
     suite, eps = episodes
-    short = SuiteConfig(num_houses=1, episodes_per_house=3, max_steps=16)
+    short = SuiteConfig(world="small", num_houses=1, episodes_per_house=3, max_steps=16)
     spec = eps[0]
     for strategy, smoothing in (("cf", 0.0), ("cf", 0.5), ("oracle", 0.5)):
         nav = Navigator(NavigatorConfig(strategy=strategy, look_around_turns=2, value_smoothing_m=smoothing),

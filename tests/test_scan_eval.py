@@ -15,6 +15,7 @@ from datagen.world.scan_checks import ScanImportError
 from datagen.world.scan_dir import check_floor, find_scans, load_scan_floor, scan_floors, scan_map_cells
 from datagen.world.scans import ScanFormatError, default_sidecar_path, scan_format
 from datagen.world.topdown import compute_topdown
+from datagen.world.worlds import DEFAULT_WORLD
 from navigator.eval.episodes import SuiteConfig, make_episodes
 from navigator.eval.evaluate import main as eval_main
 from navigator.eval.records import read_records
@@ -73,7 +74,7 @@ def test_data_shards_follow_the_floors(scans):
     assert cfg.num_shards == 2
     assert DataGenConfig(scenes_dir=str(scans), first_house=1).num_shards == 1
     with pytest.raises(ValueError, match=r"houses 0\.\.2 exceed the 2 scan floors in .*\(num_shards 3\)"):
-        dataclasses.replace(TINY, scenes_dir=str(scans), num_shards=3)
+        dataclasses.replace(TINY, world=DEFAULT_WORLD, scenes_dir=str(scans), num_shards=3)
     assert DataGenConfig().num_shards == 600
 
 
@@ -86,8 +87,8 @@ def test_scan_suite_episodes_name_their_floor(scans):
     assert [e.episode_id for e in episodes] == [0, 1, 100, 101]
     with pytest.raises(ValueError, match=r"floors 0\.\.2 .* exceed the 2 scan floors"):
         SuiteConfig(scenes_dir=str(scans), num_houses=3)
-    with pytest.raises(ValueError, match="leave it at 'small'"):
-        SuiteConfig(scenes_dir=str(scans), world="mp3d")
+    with pytest.raises(ValueError, match="leave it at 'mp3d'"):
+        SuiteConfig(scenes_dir=str(scans), world="small")
 
 
 def test_eval_on_a_scan_directory(scans, tmp_path, capsys):
@@ -148,7 +149,7 @@ def test_a_store_of_floors_with_nothing_to_find_warns(tmp_path, capsys):
     doc["nodes"].update(chair="cabinet", bed="cabinet")
     side.write_text(json.dumps(doc))
     out = tmp_path / "bare.zarr"
-    run(out, dataclasses.replace(TINY, num_shards=1, scenes_dir=str(scans)), workers=1, progress=False)
+    run(out, dataclasses.replace(TINY, world=DEFAULT_WORLD, num_shards=1, scenes_dir=str(scans)), workers=1, progress=False)
     assert "no target category has a findable instance" in capsys.readouterr().err
     hist, finite = label_counts(out)
     assert hist.sum() > 0 and finite.sum() == 0
@@ -210,11 +211,11 @@ def test_a_store_is_not_resumed_on_a_changed_floor_list(tmp_path):
     scans.mkdir()
     _write_scan_room(scans, "room_b")
     out = tmp_path / "s.zarr"
-    cfg = dataclasses.replace(TINY, num_shards=1, scenes_dir=str(scans))
+    cfg = dataclasses.replace(TINY, world=DEFAULT_WORLD, num_shards=1, scenes_dir=str(scans))
     run(out, cfg, workers=1, progress=False)
     _write_scan_room(scans, "room_a")  # sorts first: house key 0 is now another floor
     with pytest.raises(StoreFolderError, match=r"made on 1 scan floors, the scan directory now holds 2"):
-        run(out, dataclasses.replace(TINY, num_shards=1, scenes_dir=str(scans)), workers=1, progress=False)
+        run(out, dataclasses.replace(TINY, world=DEFAULT_WORLD, num_shards=1, scenes_dir=str(scans)), workers=1, progress=False)
 
 
 def test_procedural_and_scan_stores_train_together(scans, tiny_model_store, tmp_path):
@@ -224,7 +225,7 @@ def test_procedural_and_scan_stores_train_together(scans, tiny_model_store, tmp_
     from model.train.datamodule import DistanceDataModule
 
     scan_store = tmp_path / "scans.zarr"
-    run(scan_store, dataclasses.replace(TINY, num_shards=None, scenes_dir=str(scans)), workers=1, progress=False)
+    run(scan_store, dataclasses.replace(TINY, world=DEFAULT_WORLD, num_shards=None, scenes_dir=str(scans)), workers=1, progress=False)
     dm = DistanceDataModule(stores=[str(tiny_model_store), str(scan_store)], num_workers=0, batch_size=2,
                             val_fraction=0.0, augment=False, pin_memory=False)
     dm.setup("fit")

@@ -17,6 +17,7 @@ from datagen.dataset.generate import run
 from datagen.dataset.store import open_store
 from datagen.world.scan_dir import find_scans, scan_floors
 from datagen.world.scan_report import main as report_main
+from datagen.world.worlds import DEFAULT_WORLD
 from navigator.eval.evaluate import main as eval_main
 from navigator.eval.records import read_records
 
@@ -55,7 +56,7 @@ def test_every_format_is_found_and_reported(every_format, tmp_path, capsys):
 
 def test_every_format_goes_through_data_and_eval(every_format, tmp_path, capsys):
     out = tmp_path / "store.zarr"
-    summary = run(out, dataclasses.replace(TINY, num_shards=None, scenes_dir=str(every_format)), workers=1, progress=False)
+    summary = run(out, dataclasses.replace(TINY, world=DEFAULT_WORLD, num_shards=None, scenes_dir=str(every_format)), workers=1, progress=False)
     assert summary["houses"] == 5
     root = open_store(out)
     assert [Path(p).parent.name for p, _ in root.attrs["scan_floors"]] == ["hm3d", "mesh", "mp3d", "replica", "scannet"]

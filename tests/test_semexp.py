@@ -110,7 +110,7 @@ def test_an_unreachable_goal_gives_way_to_the_nearest_reachable_cell():
 # ----------------------------------------------------------------------------- the environment
 def test_reward_is_the_drop_of_the_geodesic_distance(scene_kit):
     house = _room(scene_kit, 8.0, 3.0, (7.4, 1.5))
-    env = SemExpEnv(SemExpEnvConfig(explored_reward_per_m2=0.0, semantics="gt_map"), houses=lambda rng: house)
+    env = SemExpEnv(SemExpEnvConfig(world="small", explored_reward_per_m2=0.0, semantics="gt_map"), houses=lambda rng: house)
     spec = EpisodeSpec(0, house.key, "chair", (1.0, 1.5, 180.0), 4.9)
     env.reset(seed=0, options={"episode": spec, "house": house})
     gt, grid = house.gt[0], house.topdown.grid
@@ -131,7 +131,7 @@ def test_reward_is_the_drop_of_the_geodesic_distance(scene_kit):
 
 def test_explored_reward_and_success_reward(scene_kit):
     house = _room(scene_kit, 8.0, 3.0, (7.4, 1.5))
-    cfg = SemExpEnvConfig(geodesic_reward_per_m=0.0, explored_reward_per_m2=0.02, success_reward=2.5, semantics="gt_map")
+    cfg = SemExpEnvConfig(world="small", geodesic_reward_per_m=0.0, explored_reward_per_m2=0.02, success_reward=2.5, semantics="gt_map")
     env = SemExpEnv(cfg, houses=lambda rng: house)
     env.reset(seed=0, options={"episode": EpisodeSpec(0, house.key, "chair", (4.0, 1.5, 180.0), 1.9), "house": house})
     explored0 = np.count_nonzero(env.nav.mapper.global_map[1]) * 0.05**2
@@ -147,7 +147,7 @@ def test_explored_reward_and_success_reward(scene_kit):
 
 def test_step_contract_25_low_level_steps_or_the_end(scene_kit):
     house = _room(scene_kit, 12.0, 6.0, (11.4, 5.4))
-    env = SemExpEnv(SemExpEnvConfig(max_steps=120, semantics="gt_map"), houses=lambda rng: house)
+    env = SemExpEnv(SemExpEnvConfig(world="small", max_steps=120, semantics="gt_map"), houses=lambda rng: house)
     obs, info = env.reset(seed=3, options={"episode": EpisodeSpec(0, house.key, "chair", (1.0, 1.0, 180.0), 9.0), "house": house})
     assert env.nav.step == 11, "the first query comes after the 11 turns of the look-around"
     assert obs["map"].shape == (23, 240, 240) and env.observation_space.contains(obs)
@@ -193,7 +193,7 @@ def test_a_tiny_ppo_run_beats_random_goals(scene_kit):
 
     house = _west_starts(_room(scene_kit, 9.0, 1.6, (8.6, 0.8)), 1.5)
     nav = NavigatorConfig(strategy="semexp", look_around_turns=0, semexp_every_steps=8, mapper=SMALL_MAP)
-    ecfg = SemExpEnvConfig(semantics="gt_map", max_steps=56, navigator=nav, explored_reward_per_m2=0.0)
+    ecfg = SemExpEnvConfig(world="small", semantics="gt_map", max_steps=56, navigator=nav, explored_reward_per_m2=0.0)
     cfg = SemExpTrainConfig(env=dataclasses.replace(ecfg, max_steps=8), n_envs=2, vec_env="dummy", n_steps=16, batch_size=16,
                             n_epochs=10, learning_rate=1e-3, gamma=0.5)
 
@@ -226,7 +226,7 @@ def test_the_export_round_trip_gives_the_policys_mean(tmp_path, scene_kit):
 
     house = _room(scene_kit, 8.0, 3.0, (7.4, 1.5))
     nav = NavigatorConfig(strategy="semexp", mapper=SMALL_MAP)
-    ecfg = SemExpEnvConfig(semantics="gt_map", navigator=nav)
+    ecfg = SemExpEnvConfig(world="small", semantics="gt_map", navigator=nav)
     cfg = SemExpTrainConfig(env=ecfg, n_envs=1, vec_env="dummy", n_steps=4, batch_size=4)
     model = make_ppo(cfg, make_vec_env(cfg, 0, lambda rng: house), None)
     with torch.no_grad():  # move the weights off their initialisation
@@ -264,7 +264,7 @@ def test_training_checkpoints_resumes_and_exports(tmp_path, scene_kit):
 
     house = _west_starts(_room(scene_kit, 9.0, 4.0, (8.6, 2.0)), 1.5)
     nav = NavigatorConfig(strategy="semexp", look_around_turns=0, semexp_every_steps=8, mapper=SMALL_MAP)
-    ecfg = SemExpEnvConfig(semantics="gt_map", max_steps=40, navigator=nav)
+    ecfg = SemExpEnvConfig(world="small", semantics="gt_map", max_steps=40, navigator=nav)
     cfg = SemExpTrainConfig(env=ecfg, out=str(tmp_path / "run"), export_dir=str(tmp_path / "export"), total_frames=300,
                             n_envs=2, vec_env="dummy", n_steps=8, batch_size=16, checkpoint_every_frames=150,
                             val_every_frames=10**6, val_houses=1, val_episodes_per_house=1)

@@ -30,7 +30,7 @@ from datagen.dataset.store import (
 )
 from model.train.dataset import ShardSamples, list_shards
 
-TINY = DataGenConfig(num_shards=3, episodes_per_shard=1, steps_per_episode=16, sample_every_steps=8, frontier_fraction=0.5)
+TINY = DataGenConfig(world="small", num_shards=3, episodes_per_shard=1, steps_per_episode=16, sample_every_steps=8, frontier_fraction=0.5)
 S = TINY.samples_per_shard
 
 

@@ -256,7 +256,7 @@ def test_ablate_trains_each_variant_and_tabulates_its_export_metrics(tiny_model_
     rows = json.loads((out / "table.json").read_text())
     assert [r["variant"] for r in rows] == ["bins_1_inf", "regression"]
     saved = yaml.safe_load((out / "config.yaml").read_text())  # the resolved settings, beside the table
-    assert saved["variants"] == ["bins_1_inf", "regression"] and saved["train_config"] == ["model/configs/default.yaml"]
+    assert saved["variants"] == ["bins_1_inf", "regression"] and saved["train_config"] == ["model/configs/mp3d.yaml"]
     for r in rows:
         _, cfg = load_export(r["export"])
         assert cfg.provenance["metrics"]["val_loss"] == pytest.approx(r["val_loss"])
@@ -421,8 +421,8 @@ def fake_last_ckpts(tmp_path: Path, run: str) -> Path:
 CHAIN = ["default", "continue", "extra", "context"]
 
 
-def test_make_reproduce_runs_the_chain_in_order_from_each_newest_last_ckpt(tmp_path):
-    """`make reproduce`, the shipped export's recipe (model/configs/context.yaml's header):
+def test_make_reproduce_small_runs_the_chain_in_order_from_each_newest_last_ckpt(tmp_path):
+    """`make reproduce-small`, the small world's export's recipe (model/configs/context.yaml's header):
     the default store, then each training stage with the YAMLs of the stages before plus its
     own, resuming (or, for context, initialised from) the newest last.ckpt of the stage
     before; the extra store before the stage that reads it. A stage without its
@@ -437,23 +437,44 @@ def test_make_reproduce_runs_the_chain_in_order_from_each_newest_last_ckpt(tmp_p
         f"distnav train {chain(4)} --model.init_from data/runs/extra/tb/version_0/checkpoints/last.ckpt",
     ]
     for stage, run in ((2, "default"), (4, "continue"), (5, "extra")):
-        out = make(tmp_path, "reproduce")
+        out = make(tmp_path, "reproduce-small")
         assert out.returncode != 0 and f"no data/runs/{run}/tb/version_*/checkpoints/last.ckpt" in out.stderr
         assert out.stdout.splitlines() == expected[:stage]
         fake_last_ckpts(tmp_path, run)
-    out = make(tmp_path, "reproduce", check=True).stdout.splitlines()
+    out = make(tmp_path, "reproduce-small", check=True).stdout.splitlines()
     assert out[:-1] == expected and "data/exports/context" in out[-1]
     # the stages compose: extra.yaml reads the store that datagen/configs/extra.yaml writes
     extra_store = yaml.safe_load((REPO / "datagen/configs/extra.yaml").read_text())["out"]
     assert yaml.safe_load((REPO / "model/configs/extra.yaml").read_text())["data"]["stores"] == ["data/datasets/default", extra_store]
     (tmp_path / "data/exports/continue").mkdir(parents=True)
     (tmp_path / "data/exports/continue/config.json").write_text("{}")
-    out = make(tmp_path, "reproduce", check=True).stdout
+    out = make(tmp_path, "reproduce-small", check=True).stdout
     assert "continue: data/exports/continue exists, skipped" in out and "--ckpt_path data/runs/default" not in out
     # make -n shows the same stages, in order
-    dry = make(tmp_path, "-n", "reproduce", check=True).stdout
+    dry = make(tmp_path, "-n", "reproduce-small", check=True).stdout
     at = [dry.index(f"train {chain(n)}") for n in range(1, 5)]
     assert at == sorted(at) and dry.index("datagen/configs/extra.yaml") < at[2]
+
+
+def test_make_reproduce_trains_the_default_export_beside_the_tracked_one(tmp_path):
+    """`make reproduce`, the default export's recipe (data/exports/mp3d/TRAINING.md): the mp3d
+    store, then model/configs/mp3d.yaml exported to data/exports/mp3d_reproduced (never over
+    the tracked data/exports/mp3d), from scratch or resumed from the newest last.ckpt of
+    data/runs/mp3d; skipped once that export exists."""
+    train = "distnav train --config model/configs/mp3d.yaml --export_dir data/exports/mp3d_reproduced"
+    out = make(tmp_path, "reproduce", check=True).stdout.splitlines()
+    assert out[:2] == ["distnav data --config datagen/configs/mp3d.yaml --workers 2", train]
+    assert "data/exports/mp3d_reproduced" in out[-1] and "data/exports/mp3d " in out[-1] + " "
+    ckpt = fake_last_ckpts(tmp_path, "mp3d")
+    assert make(tmp_path, "reproduce", check=True).stdout.splitlines()[1] == f'{train} --ckpt_path {ckpt}'
+    (tmp_path / "data/exports/mp3d_reproduced").mkdir(parents=True)
+    (tmp_path / "data/exports/mp3d_reproduced/config.json").write_text("{}")
+    out = make(tmp_path, "reproduce", check=True).stdout
+    assert "mp3d_reproduced: data/exports/mp3d_reproduced exists, skipped" in out and "distnav train" not in out
+    # the defaults of make data, train and eval are the default world's
+    assert make(tmp_path, "data", check=True).stdout.startswith("distnav data --config datagen/configs/mp3d.yaml")
+    assert make(tmp_path, "train", check=True).stdout.startswith("distnav train --config model/configs/mp3d.yaml")
+    assert make(tmp_path, "eval", check=True).stdout.startswith("distnav eval --config navigator/configs/mp3d.yaml --workers 2")
 
 
 def test_the_reproduce_chain_composes_into_the_shipped_exports_settings(capsys, monkeypatch):
@@ -490,7 +511,7 @@ def test_each_training_yaml_names_its_run_and_export_after_itself(config):
 def test_make_help_lists_every_target_and_train_names_the_run(tmp_path):
     phony = next(line for line in (REPO / "Makefile").read_text().splitlines() if line.startswith(".PHONY:")).split()[1:]
     assert {"install", "lint", "test", "smoke", "demo", "data", "train", "eval", "ablate", "bench", "draw", "stats",
-            "reproduce", "clean"} <= set(phony)
+            "reproduce", "reproduce-small", "clean"} <= set(phony)
     helped = [line.split()[1] for line in make(tmp_path, "help", check=True).stdout.splitlines()]
     assert sorted(helped) == sorted(set(phony) - {"help"})
     out = make(tmp_path, "train", "CONFIG=model/configs/default.yaml model/configs/continue.yaml", check=True).stdout

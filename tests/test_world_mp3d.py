@@ -71,7 +71,7 @@ SMALL_GEOMETRY_HASHES = {1: "b12e2b7a6b471602", 2: "c468db17ce228d84", 3: "28332
 
 def test_small_world_generator_is_unchanged():
     cfg = world_config("small")
-    assert cfg == HouseConfig() and DEFAULT_WORLD == "small"
+    assert cfg == HouseConfig() and DEFAULT_WORLD == "mp3d"
     for seed, expected in SMALL_GENERATOR_HASHES.items():
         rng = np.random.default_rng(seed)
         plan = make_plan(rng, cfg.plan)

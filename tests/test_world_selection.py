@@ -59,7 +59,7 @@ def test_unknown_world_names_are_refused_naming_the_known_ones(tmp_path, capsys)
 
 def test_scans_take_no_world(tmp_path, preset):
     """A scan store's houses are the scans: a world name there would record what it is not."""
-    with pytest.raises(ValueError, match=r"with scenes_dir \(.*\) leave it at 'small', got 'six_to_eight'"):
+    with pytest.raises(ValueError, match=r"with scenes_dir \(.*\) leave it at 'mp3d', got 'six_to_eight'"):
         DataGenConfig(world=preset, scenes_dir=str(tmp_path))
 
 

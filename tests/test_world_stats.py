@@ -124,7 +124,7 @@ def test_zoned_pairs_name_absent_and_unjoined_types():
 
 
 def test_stats_job_on_small_and_on_a_registered_preset(tmp_path, monkeypatch, capsys):
-    stats_main(["--houses", "2", "--split", "val", "--out", str(tmp_path / "small")])
+    stats_main(["--world", "small", "--houses", "2", "--split", "val", "--out", str(tmp_path / "small")])
     small = json.loads((tmp_path / "small" / "stats.json").read_text())
     assert small["world"] == "small" and small["houses"] == 2 and "rooms_per_house" in capsys.readouterr().out
     monkeypatch.setitem(worlds.WORLDS, "six_to_eight", SIX_TO_EIGHT)
@@ -165,7 +165,7 @@ def look_around_by_the_navigator(scene, td, spec, nav_cfg):
 
 
 def test_episode_stats_of_two_val_houses():
-    suite = SuiteConfig(split="val", num_houses=2, episodes_per_house=3)
+    suite = SuiteConfig(world="small", split="val", num_houses=2, episodes_per_house=3)
     res = episode_stats(suite)
     episodes = make_episodes(suite)
     rows = res["rows"]
@@ -184,7 +184,7 @@ def test_episode_stats_of_two_val_houses():
     # to the goal objects' boxes, the navigator's own look-around
     nav_cfg = NavigatorConfig()
     for seed in sorted({e.house_seed for e in episodes}):
-        scene, td, gt = load_house(seed)
+        scene, td, gt = load_house(seed, world="small")
         near = findable_distance_maps(suite, scene, td, gt)
         for e, r in zip(episodes, rows):
             if e.house_seed != seed:
@@ -217,11 +217,11 @@ def test_episode_stats_over_worker_processes_are_the_same_rows(tmp_path, capsys)
     """--workers spreads the sample's houses over processes: the same rows in the same
     order; --episode-first-house starts the sample at a later house, as a suite's
     --first-house does."""
-    suite = SuiteConfig(split="val", first_house=2, num_houses=3, episodes_per_house=2)
+    suite = SuiteConfig(world="small", split="val", first_house=2, num_houses=3, episodes_per_house=2)
     one = episode_stats(suite)
     two = episode_stats(suite, workers=2)
     assert two == one and [r["episode_id"] for r in one["rows"]] == [e.episode_id for e in make_episodes(suite)]
-    cli.main(["stats", "--houses", "1", "--split", "val", "--episodes", "6", "--episode-split", "val",
+    cli.main(["stats", "--world", "small", "--houses", "1", "--split", "val", "--episodes", "6", "--episode-split", "val",
               "--episodes-per-house", "2", "--episode-first-house", "2", "--workers", "2", "--out", str(tmp_path)])
     res = json.loads((tmp_path / "stats.json").read_text())["episodes"]
     assert res["first_house"] == 2 and res["rows"] == one["rows"]

@@ -214,7 +214,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
         ap.error(str(e))
     out, cfg = Path(args.out), world_config(args.world)
     save_config(ap, args, out / "config.yaml")
-    prefix = "house" if args.world == DEFAULT_WORLD else f"house_{args.world}"
+    prefix = f"house_{args.world}"  # house_<world>_<split>_<index>_<target>.png
     houses = []
     for i, seed in zip(range(args.index, args.index + args.count), seeds):
         scene, topdown = generate_house_with_topdown(seed, cfg)

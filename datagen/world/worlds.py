@@ -2,16 +2,19 @@
 
     generate_house_with_topdown(seed, world_config("mp3d"))
 
-`small` is the world of 4-10 rooms (about 12 x 8 m) that the project started with; it
-stays for tests and the demo, and is the default until a model is trained on `mp3d`.
-`mp3d` is the Matterport3D-scale world of DESIGN.md section 4: one floor of 8-25 rooms
-(corridors included) of the kinds Matterport3D labels, laid out by zone inside a
+`mp3d`, the default world (DEFAULT_WORLD: every job's houses unless told otherwise; the
+evaluator's default export, data/exports/mp3d, was trained on it), is the
+Matterport3D-scale world of DESIGN.md section 4: one floor of 8-25 rooms (corridors
+included) of the kinds Matterport3D labels, laid out by zone inside a
 rectangular, L-, U- or T-shaped outline of at most 23 m a side (datagen/world/zoning.py),
 furnished with densities per room type and at most a few instances of each target per
 house (datagen/world/furnish_mp3d.py), and an agent's global map of 48 m (the small
 world's is the paper's 24 m). A world's name is recorded wherever houses are made
 from it (stores, evaluation runs, and the meta of every house but the small world's), so
-that two runs on different worlds never mix.
+that two runs on different worlds never mix. `small` is the world of 4-10 rooms (about
+12 x 8 m) that the project started with; it stays, named, for the tests, the demo and the
+small-world configs (each says `world: small`). Evaluation records written before worlds
+had names (no `world` in their settings) are small-world runs (PRE_WORLD_RECORDS).
 """
 
 from __future__ import annotations
@@ -71,7 +74,8 @@ WORLDS: dict[str, HouseConfig] = {
     "mp3d_unzoned": MP3D_UNZONED,
     "mp3d_large": MP3D_LARGE,
 }
-DEFAULT_WORLD = "small"
+DEFAULT_WORLD = "mp3d"
+PRE_WORLD_RECORDS = "small"  # the world of records and episode lists that predate the `world` setting
 
 
 def unknown_world(name: str, flag: str = "") -> str:

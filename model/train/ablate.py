@@ -1,7 +1,7 @@
 """`distnav ablate`: the paper's table III on our data: five distance partitions and the
 continuous regression, trained on the same data with the same budget, one table.
 
-    distnav ablate --out data/ablate [--train-config model/configs/default.yaml] [--max-epochs 1]
+    distnav ablate --out data/ablate [--train-config model/configs/mp3d.yaml] [--max-epochs 1]
         [--variants bins_1_2_inf regression]
         [-- extra LightningCLI overrides, e.g. --trainer.limit_train_batches=50]
     (= python -m model.train.ablate ...; --config is a YAML of these settings)
@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     cut = argv.index("--") if "--" in argv else len(argv)
     argv, extra = argv[:cut], argv[cut + 1:]  # after --: LightningCLI overrides for every run
     ap = stage_parser(__doc__, prog)
-    ap.add_argument("--train-config", nargs="+", default=["model/configs/default.yaml"],
+    ap.add_argument("--train-config", nargs="+", default=["model/configs/mp3d.yaml"],
                     help="the training YAML(s) every variant starts from, in order (a LightningCLI config chain)")
     ap.add_argument("--out", type=str, default="data/ablate", help="folder of the runs (<out>/<variant>/), table.md, table.json, config.yaml")
     ap.add_argument("--max-epochs", type=int | None, default=None, help="override the YAML's trainer.max_epochs")

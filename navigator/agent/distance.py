@@ -1,7 +1,7 @@
 """Where the navigator's distance map comes from: the trained model (an export) or, for the
 Oracle, the ground truth.
 
-    source = ModelDistance.from_export("data/exports/shipped")
+    source = ModelDistance.from_export("data/exports/mp3d")
     pred = source.predict(local_map, local_grid)      # Prediction: metres, bins, "far"
 
 A bin prediction becomes metres for the strategies' argmin in one of two ways (DESIGN.md

@@ -1,7 +1,7 @@
 """The navigator: a trained distance model (or the ground truth, or nothing) driving an
 agent to an object of a goal category.
 
-    nav = Navigator.from_export("data/exports/shipped", strategy="cf")
+    nav = Navigator.from_export("data/exports/mp3d", strategy="cf")
     nav.reset("chair")
     while True:
         action = nav.act(obs)       # obs: depth, semantic labels or masks, RGB, pose

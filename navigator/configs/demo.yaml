@@ -1,7 +1,8 @@
-# The demo's evaluation (`make demo`): 4 test houses x 1 episode, four methods with the
+# The demo's evaluation (`make demo`): 4 small-world test houses x 1 episode, four methods with the
 # detector, figures of one episode, with the demo's own export.
 export: data/demo/export
 out: data/demo/eval
+world: small
 houses: 4
 episodes_per_house: 1
 methods: [RandomExp, FrontierExp, Ours-CF, Oracle]

@@ -1,7 +1,7 @@
 """Navigator latency benchmark (`distnav bench nav`): per-module milliseconds per step in the
 form of the paper's table IV, for Ours-CF with the simulated detector, in one process.
 
-    distnav bench nav [--export data/exports/shipped] [--world small] [--houses 2] [--threads 2 1]    # = python -m navigator.eval.bench_nav
+    distnav bench nav [--export data/exports/mp3d] [--world mp3d] [--houses 2] [--threads 2 1]    # = python -m navigator.eval.bench_nav
 
 One process, `--threads` torch threads (the evaluator's workers use 1 each); the simulator's
 rendering is timed apart, since the paper's total leaves the sensor out.

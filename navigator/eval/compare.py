@@ -18,6 +18,7 @@ import json
 from pathlib import Path
 
 from datagen.stage_cli import save_results, stage_parser
+from datagen.world.worlds import PRE_WORLD_RECORDS
 
 DEFAULT_ROWS = ("Ours-CF", "RandomExp", "FrontierExp", "Oracle")
 DEFAULT_AGAINST = ("RandomExp", "FrontierExp")
@@ -49,7 +50,7 @@ def run_row(folder: str | Path, res: dict, rows: tuple[str, ...], against: tuple
         cells = {(f"{k}sensor" if k.endswith("-GT") else k): v for k, v in cells.items()}
     suite = cfg["suite"]
     out = {
-        "run": str(folder), "world": suite.get("world", "small"), "split": suite["split"],
+        "run": str(folder), "world": suite.get("world", PRE_WORLD_RECORDS), "split": suite["split"],
         "houses": f"{suite['first_house']}-{suite['first_house'] + suite['num_houses'] - 1}",
         "episodes": max((c["average"]["n"] for c in cells.values()), default=0), "export": cfg.get("export"),
         "rows": {}, "diffs": {},

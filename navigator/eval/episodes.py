@@ -53,7 +53,7 @@ from datagen.world.houses import SPLIT_SEEDS, generate_house_with_topdown, house
 from datagen.world.scan_dir import check_floor, load_scan_floor, scan_floors
 from datagen.world.scene import Scene
 from datagen.world.topdown import TopDownMaps, compute_topdown
-from datagen.world.worlds import DEFAULT_WORLD, WORLDS, unknown_world, world_config
+from datagen.world.worlds import DEFAULT_WORLD, PRE_WORLD_RECORDS, WORLDS, unknown_world, world_config
 
 MAX_EPISODES_PER_HOUSE = 100  # episode_id = house_seed * 100 + index in the house
 
@@ -249,6 +249,7 @@ def save_episodes(path: Path, cfg: SuiteConfig, episodes: list[EpisodeSpec]) -> 
 def load_episodes(path: Path) -> tuple[SuiteConfig, list[EpisodeSpec]]:
     try:
         raw = json.loads(Path(path).read_text())
-        return SuiteConfig(**raw["suite"]), [EpisodeSpec.from_json(e) for e in raw["episodes"]]
+        suite = {"world": PRE_WORLD_RECORDS, **raw["suite"]}  # a list written before worlds had names: small houses
+        return SuiteConfig(**suite), [EpisodeSpec.from_json(e) for e in raw["episodes"]]
     except (OSError, KeyError, TypeError, ValueError) as e:
         raise ValueError(f"episode list {path}: {e}") from e

@@ -1,7 +1,7 @@
 """`distnav eval`: every method on the same ObjectNav episodes in held-out houses, one report.
 
-    distnav eval --config navigator/configs/default.yaml       # = python -m navigator.eval.evaluate ...
-    distnav eval --export data/exports/shipped --out data/eval/default
+    distnav eval --config navigator/configs/mp3d.yaml          # = python -m navigator.eval.evaluate ... (the default suite)
+    distnav eval --export data/exports/mp3d --out data/eval/default
         [--world small] [--houses 12] [--episodes-per-house 3] [--workers 2] [--methods Ours-CF FrontierExp]
         [--semantics detector gt] [--ablation data/ablate/*/export] [--figures 2]
         [--figure-episodes 110000101 --figure-methods Ours-CF Oracle]   # figures of chosen episodes

@@ -74,7 +74,7 @@ def row_label(method: str, semantics: str) -> str:
 
 @dataclass(frozen=True)
 class EvalConfig:
-    export: str = "data/exports/shipped"  # the tracked export (data/exports/shipped/TRAINING.md)
+    export: str = "data/exports/mp3d"  # the tracked export of the default world (data/exports/mp3d/TRAINING.md)
     out: str = "data/eval/default"
     suite: SuiteConfig = field(default_factory=SuiteConfig)
     methods: tuple[str, ...] = DEFAULT_METHODS
