@@ -1,4 +1,4 @@
-"""Procedural houses, the default world: seeded, one floor, no download.
+"""Procedural houses, every named world's generator (datagen/world/worlds.py): seeded, one floor, no download.
 
     python -m datagen.world.draw --split train --index 0     # draw one (see datagen/world/draw.py)
 
@@ -251,7 +251,9 @@ def _world_meta(plan: Plan, cfg: HouseConfig) -> dict:
 
 
 def generate_house_with_topdown(seed: int, cfg: HouseConfig | None = None) -> tuple[Scene, TopDownMaps]:
-    """The house of a seed and its top-down maps (computed anyway for the checks)."""
+    """The house of a seed and its top-down maps (computed anyway for the checks). `cfg`
+    None is HouseConfig(), the small world's generator; the jobs pass their named world's
+    (world_config(DEFAULT_WORLD) is mp3d, datagen/world/worlds.py)."""
     cfg = cfg or HouseConfig()
     rng = np.random.default_rng(seed)
     split = split_of_seed(seed)

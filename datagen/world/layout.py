@@ -46,7 +46,7 @@ class PlanConfig:
     max_aspect: float = 2.8  # no room longer than this many times its width (corridor aside)
     # Share of plans whose rooms are laid out by zone (see zoned_order): the public rooms
     # together (living - dining - kitchen), the private ones together with each bathroom
-    # after a bedroom. 0: every plan in random room order (the default world so far).
+    # after a bedroom. 0: every plan in random room order (the small world).
     zoning: float = 0.0
 
     def __post_init__(self) -> None:
