@@ -246,10 +246,16 @@ def save_episodes(path: Path, cfg: SuiteConfig, episodes: list[EpisodeSpec]) -> 
     return path
 
 
+def recorded_suite(suite: dict) -> dict:
+    """A recorded suite's settings (an episode list's, a records file's) with its world named:
+    one written before worlds had names scored the small world's houses (PRE_WORLD_RECORDS),
+    whatever DEFAULT_WORLD is now."""
+    return {"world": PRE_WORLD_RECORDS, **suite}
+
+
 def load_episodes(path: Path) -> tuple[SuiteConfig, list[EpisodeSpec]]:
     try:
         raw = json.loads(Path(path).read_text())
-        suite = {"world": PRE_WORLD_RECORDS, **raw["suite"]}  # a list written before worlds had names: small houses
-        return SuiteConfig(**suite), [EpisodeSpec.from_json(e) for e in raw["episodes"]]
+        return SuiteConfig(**recorded_suite(raw["suite"])), [EpisodeSpec.from_json(e) for e in raw["episodes"]]
     except (OSError, KeyError, TypeError, ValueError) as e:
         raise ValueError(f"episode list {path}: {e}") from e

@@ -34,8 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from datagen.world.worlds import PRE_WORLD_RECORDS
-from navigator.eval.episodes import EpisodeSpec
+from navigator.eval.episodes import EpisodeSpec, recorded_suite
 from navigator.eval.runner import EpisodeResult, EvalConfig, jobs
 
 RECORDS_FILE = "records.jsonl"
@@ -141,18 +140,10 @@ def run_identity(cfg: EvalConfig, exports: Mapping[str, dict], episodes: list[Ep
 
 
 def eval_config(identity: Mapping[str, Any], out: str, where: str) -> EvalConfig:
-    """The EvalConfig of a records file's identity, writing to `out` (a run recorded before
-    worlds had names scored the small world's houses, whatever DEFAULT_WORLD is now)."""
-    return config_from_json(EvalConfig, {**with_world(identity["settings"]), "out": out}, where)
-
-
-def with_world(settings: Mapping[str, Any]) -> dict:
-    """Recorded settings with their suite's world named: PRE_WORLD_RECORDS where the record
-    predates the setting (datagen/world/worlds.py)."""
-    suite = settings.get("suite")
-    if not isinstance(suite, Mapping) or "world" in suite:
-        return dict(settings)
-    return {**settings, "suite": {**suite, "world": PRE_WORLD_RECORDS}}
+    """The EvalConfig of a records file's identity, writing to `out` (its suite's world named
+    as episodes.recorded_suite does)."""
+    settings = identity["settings"]
+    return config_from_json(EvalConfig, {**settings, "suite": recorded_suite(settings.get("suite", {})), "out": out}, where)
 
 
 def episodes_of(identity: Mapping[str, Any], where: str) -> list[EpisodeSpec]:
