@@ -137,15 +137,27 @@ class DistanceUNet(nn.Module):
             up = F.interpolate(x, size=like.shape[-2:], mode="bilinear", align_corners=False)
         return torch.cat([up, like], 1)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        """Everything but the head: (B, width, H, W), what the 1 x 1 head reads per cell."""
         s0 = self.stem(x)
         s1 = self.down1(s0)
         s2 = self.down2(s1)
         s3 = self.context(self.down3(s2))
         u = self.up3(self._up(s3, s2))
         u = self.up2(self._up(u, s1))
-        u = self.up1(self._up(u, s0))
-        return self.head(u)
+        return self.up1(self._up(u, s0))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(self.features(x))
+
+    def head_at(self, cell_features: torch.Tensor) -> torch.Tensor:
+        """The head on gathered cells: (N, width) features -> (N, n_T, n_b) logits, or (N, n_T)
+        metres for regression; the same numbers as the 1 x 1 head's output at those cells
+        (training computes its loss on B_exp's cells alone, so the head and its gradient
+        need not cover the whole map)."""
+        cfg = self.config
+        out = F.linear(cell_features, self.head.weight.flatten(1), self.head.bias)
+        return out if cfg.num_bins == 0 else out.view(len(out), cfg.num_targets, cfg.num_bins)
 
     def split_targets(self, out: torch.Tensor) -> torch.Tensor:
         """(B, n_T * n_b, H, W) -> (B, n_T, n_b, H, W); regression: (B, n_T, H, W) as is."""

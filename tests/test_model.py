@@ -800,3 +800,44 @@ def test_the_shipped_export_loads_and_predicts():
     assert "command" in cfg.provenance and cfg.provenance["metrics"]["val_mean_precision"] > 0.3
     out = net(torch.zeros(1, 17, 240, 240))
     assert out.shape == (1, 30, 240, 240) and torch.isfinite(out).all()
+
+
+@pytest.mark.parametrize("regression", [False, True], ids=["bins", "regression"])
+def test_the_training_step_runs_the_head_on_b_exps_cells_with_the_whole_maps_loss_and_gradients(regression):
+    """The training step computes the 1 x 1 head on B_exp's cells only (DistanceUNet.head_at):
+    the same loss and gradients as the whole-map output under masked_mean, with pair weights
+    (a target on the map) and the near-reading cost."""
+    from model.losses import near_cost, target_seen
+    from model.train.module import DistanceModel
+
+    torch.manual_seed(0)
+    m = DistanceModel(width=4, regression=regression, seen_target_weight=2.0, near_cost_weight=0.0 if regression else 0.5,
+                      log_images=False)
+    g = torch.Generator().manual_seed(1)
+    maps = (torch.rand(2, 17, 240, 240, generator=g) < 0.05).to(torch.uint8)
+    maps[1, 2:8] = 0
+    maps[0, 3, 100, 100] = 1  # sample 0 sees target 1, sample 1 sees none
+    dist = torch.rand(2, 6, 240, 240, generator=g) * 14
+    dist[:, 5, :50] = math.inf
+    mask = torch.rand(2, 240, 240, generator=g) < 0.3
+    batch = {"map": maps, "distance": dist, "mask": mask}
+    params = [p for p in m.parameters() if p.requires_grad]
+    loss = m._common_step(batch, "train", 0)
+    grads = torch.autograd.grad(loss, params)
+    out = m(maps)  # the whole map, as validation computes it
+    pw = torch.where(target_seen(maps, 6), 2.0, 1.0)
+    if regression:
+        ref = masked_mean(huber_error(out, dist, m.hparams.max_distance_m), mask, pw)
+    else:
+        bins = bins_from_distance(dist, m.partition)
+        err = weighted_ce(out, bins, m.weights)
+        flat = near_cost(out.permute(0, 3, 4, 1, 2).reshape(-1, 6, 5), bins.permute(0, 2, 3, 1).reshape(-1, 6))
+        ref = masked_mean(err + 0.5 * flat.view(2, 240, 240, 6).permute(0, 3, 1, 2), mask, pw)
+    ref_grads = torch.autograd.grad(ref, params)
+    assert float(loss) == pytest.approx(float(ref), rel=1e-5)
+    for a, b in zip(grads, ref_grads, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
+    # the head on gathered cells is the 1 x 1 head's output there
+    feats = m.net.features(m._input(maps))
+    c = MaskedCells(mask)
+    torch.testing.assert_close(m.net.head_at(c.take(feats)), c.take(out), rtol=1e-5, atol=1e-6)

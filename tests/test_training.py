@@ -23,6 +23,7 @@ from datagen.dataset.integrity import StoreIntegrityError
 from datagen.world.bins import DEFAULT_PARTITION_M
 from model.export import load_export
 from model.train.cli import main
+from model.train.cpu_precision import cpu_precision
 from model.train.datamodule import DistanceDataModule
 from model.train.dataset import ShardSamples, list_shards
 from model.train.module import DistanceModel
@@ -75,7 +76,8 @@ def _paths_into(cfg: dict, root: Path, export: Path) -> dict:
 
 def test_fit_with_the_default_yaml_leaves_config_checkpoint_metrics_and_export(tiny_model_store, tmp_path):
     """The shipped default.yaml (bf16-mixed, TensorBoard + CSV, ModelCheckpoint on val_loss),
-    with only its paths pointed into tmp and the network shrunk."""
+    with only its paths pointed into tmp and the network shrunk; its precision as this CPU
+    resolves bf16 (model/train/cpu_precision.py: 32-true without bf16 kernels)."""
     cfg = _paths_into(yaml.safe_load((REPO / "model/configs/default.yaml").read_text()), tmp_path, tmp_path / "export")
     cfg["trainer"]["max_epochs"] = 1
     if "val_check_interval" in cfg["trainer"]:  # sized for the full dataset: validate after our 2 batches
@@ -90,7 +92,7 @@ def test_fit_with_the_default_yaml_leaves_config_checkpoint_metrics_and_export(t
     assert log_dir.is_relative_to(tmp_path)
     resolved = yaml.safe_load((log_dir / "config.yaml").read_text())
     assert resolved["model"]["width"] == 4 and resolved["data"]["stores"] == [str(tiny_model_store)]
-    assert resolved["trainer"]["precision"] == "bf16-mixed"
+    assert resolved["trainer"]["precision"] == cpu_precision("bf16-mixed") == str(trainer.precision)
     # a checkpoint (best on val_loss, and last)
     ckpts = sorted(tmp_path.rglob("*.ckpt"))
     assert {p.name for p in ckpts} >= {"last.ckpt"} and len(ckpts) == 2
@@ -108,6 +110,7 @@ def test_fit_with_the_default_yaml_leaves_config_checkpoint_metrics_and_export(t
     net, ecfg = load_export(tmp_path / "export")
     assert ecfg.partition_m == DEFAULT_PARTITION_M and ecfg.network.width == 4 and ecfg.network.num_bins == 5
     assert ecfg.provenance["global_step"] == 2 and "val_loss" in ecfg.provenance["metrics"]
+    assert ecfg.provenance["precision"] == cpu_precision("bf16-mixed")
     trained = cli.model.net.state_dict()
     assert all(torch.equal(v, trained[k]) for k, v in net.state_dict().items())
     x = torch.rand(1, 17, 240, 240)

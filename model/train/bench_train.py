@@ -5,14 +5,16 @@ when there is one); the plain UNet and, for width 16, the one with context block
     distnav bench train [--store data/datasets/default] [--steps 6] [--batch 8] [--compile]    # = python -m model.train.bench_train
 
 Every setting trains with the training module's loss, on B_exp's cells alone, with masks of
-B_exp's share in real data (B_EXP_FRACTION); the naive loop (fp32, NCHW, the cross-entropy
-of every cell then masked) and bf16 channels_last with that whole-map loss are timed too,
-and the ratio `w16_bf16_channels_last_over_fp32_nchw` is the best of `--repeats` alternating
-runs of each against the naive loop.
+B_exp's share in real data (B_EXP_FRACTION). The trained loop is channels_last in the
+precision the trainer takes here (`trained_precision`: bf16 on a GPU or a CPU with bf16
+kernels, else fp32: model/precision.py; on such a CPU the bf16 grid is skipped and bf16 is
+timed once, over 2 steps). The naive loop (fp32, NCHW, the cross-entropy of every cell then
+masked) and the trained loop with that whole-map loss are timed too, and the ratio
+`w16_trained_over_fp32_nchw` is the best of `--repeats` alternating runs of each against the
+naive loop.
 
-`--compile` adds width 16, bf16, channels_last with torch.compile (the training module's
-`compile` option) and its compile seconds; width 16's bf16 channels_last (and compiled)
-figures are also given as ratios to the naive fp32 NCHW loop of the same width.
+`--compile` adds the trained loop at width 16 with torch.compile (the training module's
+`compile` option) and its compile seconds, also as a ratio to the naive loop.
 
 The data-pipeline figure is measured with and without the store's integrity checks of each
 shard read (presence and size of its objects against its manifest, its house checked
@@ -34,8 +36,9 @@ import torch
 
 from datagen.spec import SPEC
 from datagen.stage_cli import save_results, stage_parser
-from model.losses import bin_weights, bins_from_distance, masked_mean, weighted_ce, weighted_ce_loss
+from model.losses import MaskedCells, bin_weights, bins_from_distance, masked_mean, weighted_ce, weighted_ce_loss
 from model.network import DistanceUNet, UNetConfig
+from model.precision import cpu_bf16_is_native
 
 CONTEXT = (2, 4, 8)  # model/configs/context.yaml
 # B_exp's share of a sample's cells: 0.285 in the mp3d world's data (300 samples of train
@@ -63,8 +66,9 @@ def train_speed(device: str, precision: str, channels_last: bool, width: int, ba
     network's forward and backward compiled by torch.compile's inductor, as the training
     module's `compile` option does: the first step's seconds, the compilation, go to
     timings["first_step_s"]). The loss is the training module's, on B_exp's cells alone
-    (model.losses.MaskedCells), or with `whole_map_loss` the naive form: the cross-entropy
-    of every cell, then the masked mean."""
+    (model.losses.MaskedCells, the head run on those cells only: DistanceUNet.head_at), or
+    with `whole_map_loss` the naive form: the cross-entropy of every cell, then the masked
+    mean."""
     torch.manual_seed(0)
     net = DistanceUNet(UNetConfig(width=width, context_dilations=context, upsample=upsample)).to(device)
     fmt = torch.channels_last if channels_last else torch.contiguous_format
@@ -85,11 +89,13 @@ def train_speed(device: str, precision: str, channels_last: bool, width: int, ba
             torch.cuda.synchronize()
         t0 = time.perf_counter()
         with torch.autocast(device_type=device, dtype=dtype, enabled=dtype is not None):
-            out = net.split_targets(net(x))
             if whole_map_loss:
-                loss = masked_mean(weighted_ce(out, bins, w), mask)
-            else:
-                loss = weighted_ce_loss(out, bins, mask, w)
+                loss = masked_mean(weighted_ce(net.split_targets(net(x)), bins, w), mask)
+            elif compiled:  # the compiled network keeps its whole-map forward (as the module)
+                loss = weighted_ce_loss(net.split_targets(net(x)), bins, mask, w)
+            else:  # the training module's step: the head on B_exp's cells only
+                cells = MaskedCells(mask)
+                loss = cells.mean(weighted_ce(net.head_at(cells.take(net.features(x))), cells.take(bins), w))
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -102,19 +108,19 @@ def train_speed(device: str, precision: str, channels_last: bool, width: int, ba
     return batch / (sum(times) / len(times))
 
 
-def infer_ms(device: str, width: int, precision: str, context: tuple[int, ...] = ()) -> float:
+def infer_ms(device: str, width: int, precision: str, context: tuple[int, ...] = (), repeats: int = 10) -> float:
     net = DistanceUNet(UNetConfig(width=width, context_dilations=context)).to(device).eval().to(memory_format=torch.channels_last)
     x = torch.zeros(1, 17, 240, 240, device=device).contiguous(memory_format=torch.channels_last)
     dtype = torch.bfloat16 if precision == "bf16" else None
     with torch.inference_mode(), torch.autocast(device_type=device, dtype=dtype, enabled=dtype is not None):
-        for _ in range(3):
+        for _ in range(min(3, repeats)):
             net(x)
         t0 = time.perf_counter()
-        for _ in range(10):
+        for _ in range(repeats):
             net(x)
         if device == "cuda":
             torch.cuda.synchronize()
-    return 1000 * (time.perf_counter() - t0) / 10
+    return 1000 * (time.perf_counter() - t0) / repeats
 
 
 def pipeline_speed(store: Path, samples: int = 200, check_integrity: bool = True) -> float:
@@ -182,43 +188,50 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     ap.add_argument("--out", type=str, default="data/bench/train", help="folder of results.json and config.yaml")
     args = ap.parse_args(argv)
     devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
-    res: dict = {"threads": torch.get_num_threads()}
+    res: dict = {"threads": torch.get_num_threads(), "cpu_bf16_native": cpu_bf16_is_native()}
     for dev in devices:
+        # bf16 where the trainer uses it: a GPU, or a CPU with bf16 kernels (model/precision.py);
+        # elsewhere the trainer runs fp32 (model/train/cpu_precision.py) and bf16 is timed once
+        native = dev == "cuda" or cpu_bf16_is_native()
+        tp = "bf16" if native else "fp32"
+        res[f"{dev}_trained_precision"] = tp
         for width in (16, 32):
-            for prec in ("fp32", "bf16"):
+            for prec in ("fp32", "bf16") if native else ("fp32",):
                 for cl in (False, True):
                     key = f"{dev}_w{width}_{prec}_{'channels_last' if cl else 'nchw'}_samples_per_s"
                     res[key] = round(train_speed(dev, prec, cl, width, args.batch, args.steps), 2)
+        if not native:  # what bf16 would cost here: 2 steps are enough at 8x slower
+            res[f"{dev}_w16_bf16_channels_last_samples_per_s"] = round(train_speed(dev, "bf16", True, 16, args.batch, 2), 2)
         # The ratio: the naive loop (fp32, NCHW, the cross-entropy of every cell then masked)
-        # against the training module's (bf16, channels_last, the loss on B_exp's cells),
-        # and bf16 channels_last with the whole-map loss, timed alternately `--repeats`
-        # times, best of each (single runs of a few steps vary by 10-40 % in one process)
+        # against the training module's (channels_last, the loss on B_exp's cells, in the
+        # trained precision), and the same with the whole-map loss, timed alternately
+        # `--repeats` times, best of each (single runs of a few steps vary by 10-40 % in one process)
         best = {"naive": 0.0, "trained": 0.0, "whole": 0.0, "nearest": 0.0, "naive_nearest": 0.0}
         for _ in range(max(1, args.repeats)):
-            for name, (prec, cl, whole, up) in (("naive", ("fp32", False, True, "bilinear")), ("trained", ("bf16", True, False, "bilinear")),
-                                                ("whole", ("bf16", True, True, "bilinear")), ("nearest", ("bf16", True, False, "nearest")),
+            for name, (prec, cl, whole, up) in (("naive", ("fp32", False, True, "bilinear")), ("trained", (tp, True, False, "bilinear")),
+                                                ("whole", (tp, True, True, "bilinear")), ("nearest", (tp, True, False, "nearest")),
                                                 ("naive_nearest", ("fp32", False, True, "nearest"))):
                 best[name] = max(best[name], train_speed(dev, prec, cl, 16, args.batch, args.steps, whole_map_loss=whole, upsample=up))
         naive = res[f"{dev}_w16_fp32_nchw_whole_map_loss_samples_per_s"] = round(best["naive"], 2)
-        res[f"{dev}_w16_bf16_channels_last_best_samples_per_s"] = round(best["trained"], 2)
-        res[f"{dev}_w16_bf16_channels_last_whole_map_loss_samples_per_s"] = round(best["whole"], 2)
-        res[f"{dev}_w16_bf16_channels_last_over_fp32_nchw"] = round(best["trained"] / naive, 2)
+        res[f"{dev}_w16_trained_best_samples_per_s"] = round(best["trained"], 2)
+        res[f"{dev}_w16_trained_whole_map_loss_samples_per_s"] = round(best["whole"], 2)
+        res[f"{dev}_w16_trained_over_fp32_nchw"] = round(best["trained"] / naive, 2)
         # the same with nearest upsampling (UNetConfig.upsample), against its own naive loop
-        res[f"{dev}_w16_nearest_bf16_channels_last_samples_per_s"] = round(best["nearest"], 2)
+        res[f"{dev}_w16_nearest_trained_samples_per_s"] = round(best["nearest"], 2)
         res[f"{dev}_w16_nearest_fp32_nchw_whole_map_loss_samples_per_s"] = round(best["naive_nearest"], 2)
-        res[f"{dev}_w16_nearest_bf16_channels_last_over_fp32_nchw"] = round(best["nearest"] / best["naive_nearest"], 2)
+        res[f"{dev}_w16_nearest_trained_over_fp32_nchw"] = round(best["nearest"] / best["naive_nearest"], 2)
         if args.compile:
             first: dict = {}
-            res[f"{dev}_w16_bf16_channels_last_compiled_samples_per_s"] = rate = round(
-                train_speed(dev, "bf16", True, 16, args.batch, args.steps, compiled=True, timings=first), 2)
-            res[f"{dev}_w16_bf16_channels_last_compiled_over_fp32_nchw"] = round(rate / naive, 2)
-            res[f"{dev}_w16_bf16_channels_last_compile_s"] = round(first["first_step_s"], 1)
-        res[f"{dev}_w16_context_bf16_channels_last_samples_per_s"] = round(
-            train_speed(dev, "bf16", True, 16, args.batch, args.steps, CONTEXT), 2)
+            res[f"{dev}_w16_trained_compiled_samples_per_s"] = rate = round(
+                train_speed(dev, tp, True, 16, args.batch, args.steps, compiled=True, timings=first), 2)
+            res[f"{dev}_w16_trained_compiled_over_fp32_nchw"] = round(rate / naive, 2)
+            res[f"{dev}_w16_trained_compile_s"] = round(first["first_step_s"], 1)
+        res[f"{dev}_w16_context_trained_samples_per_s"] = round(
+            train_speed(dev, tp, True, 16, args.batch, args.steps, CONTEXT), 2)
         for ctx in ((), CONTEXT):
             tag = "_context" if ctx else ""
             res[f"{dev}_w16{tag}_infer_ms_fp32"] = round(infer_ms(dev, 16, "fp32", ctx), 1)
-            res[f"{dev}_w16{tag}_infer_ms_bf16"] = round(infer_ms(dev, 16, "bf16", ctx), 1)
+            res[f"{dev}_w16{tag}_infer_ms_bf16"] = round(infer_ms(dev, 16, "bf16", ctx, repeats=10 if native else 2), 1)
     if Path(args.store).exists():
         res.update(pipeline_integrity(Path(args.store), args.repeats))
     res["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)

@@ -23,6 +23,7 @@ import torch
 from lightning.pytorch.cli import LightningCLI
 
 from datagen.stage_cli import invocation
+from model.train.cpu_precision import add_cpu_bf16_argument, apply_cpu_bf16
 from model.train.datamodule import DistanceDataModule
 from model.train.module import DistanceModel
 
@@ -31,6 +32,10 @@ class DistanceCLI(LightningCLI):
     def add_arguments_to_parser(self, parser) -> None:
         parser.link_arguments("data.frontier_radius_m", "model.frontier_radius_m")
         parser.add_argument("--export_dir", type=str | None, default=None, help="export the fitted model here")
+        add_cpu_bf16_argument(parser)
+
+    def before_instantiate_classes(self) -> None:
+        apply_cpu_bf16(self.config[self.subcommand] if self.subcommand else self.config)
 
     def before_fit(self) -> None:
         self._t0 = time.time()
@@ -57,6 +62,7 @@ class DistanceCLI(LightningCLI):
             "seconds": round(time.time() - self._t0, 1),
             "hardware": f"{platform.processor() or platform.machine()}, {torch.get_num_threads()} threads"
             + (f", {torch.cuda.get_device_name(0)}" if torch.cuda.is_available() else ""),
+            "precision": str(self.trainer.precision),
             "stores": list(self.datamodule.hparams.stores),
             "metrics": metrics,
         }

@@ -22,11 +22,13 @@ import lightning as L
 import torch
 
 from datagen.stage_cli import invocation, stage_parser
+from model.precision import CPU_BF16_SETTINGS
+from model.train.cpu_precision import cpu_precision
 from model.train.datamodule import DistanceDataModule
 from model.train.module import CHECKPOINT_SAFE_GLOBALS, DistanceModel, UnsafeCheckpointError, load_checkpoint
 
 
-def export_checkpoint(ckpt: Path, out: Path, limit_val_batches: int = 60, precision: str = "bf16-mixed") -> Path:
+def export_checkpoint(ckpt: Path, out: Path, limit_val_batches: int = 60, precision: str = "bf16-mixed", cpu_bf16: str = "auto") -> Path:
     if not ckpt.is_file():
         raise FileNotFoundError(f"checkpoint {ckpt} does not exist")
     raw = load_checkpoint(ckpt)  # weights-only: a checkpoint that pickles code is refused, not run
@@ -42,6 +44,7 @@ def export_checkpoint(ckpt: Path, out: Path, limit_val_batches: int = 60, precis
     known = set(inspect.signature(DistanceDataModule.__init__).parameters) - {"self"}
     dm_hp = {k: v for k, v in raw["datamodule_hyper_parameters"].items() if k in known}
     dm = DistanceDataModule(**{**dm_hp, "num_workers": min(int(dm_hp.get("num_workers", 0)), 2)})
+    precision = cpu_precision(precision, cpu_bf16)  # bf16 only where this CPU has bf16 kernels
     trainer = L.Trainer(accelerator="cpu", devices=1, precision=precision, limit_val_batches=limit_val_batches,
                         logger=False, enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False)
     trainer.validate(model, datamodule=dm, verbose=False)
@@ -52,6 +55,7 @@ def export_checkpoint(ckpt: Path, out: Path, limit_val_batches: int = 60, precis
         "global_step": int(raw.get("global_step", -1)),
         "epochs": int(raw.get("epoch", -1)),
         "hardware": f"{platform.processor() or platform.machine()}, {torch.get_num_threads()} threads",
+        "precision": precision,
         "stores": list(dm_hp.get("stores", [])),
         "metrics": metrics,
         "metrics_from": f"validation of the checkpoint on {limit_val_batches} batches of the run's validation houses",
@@ -67,8 +71,10 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     ap.add_argument("out", type=str, help="the export folder to write (config.json + model.safetensors)")
     ap.add_argument("--limit-val-batches", type=int, default=60, help="validation batches of the run's held-out houses")
     ap.add_argument("--precision", default="bf16-mixed", help="Lightning precision of the validation")
+    ap.add_argument("--cpu-bf16", default="auto", choices=CPU_BF16_SETTINGS,
+                    help="a bf16 --precision: auto (kept where the CPU has bf16 kernels, else 32-true), on, off")
     a = ap.parse_args(argv)
-    export_checkpoint(Path(a.checkpoint), Path(a.out), a.limit_val_batches, a.precision)
+    export_checkpoint(Path(a.checkpoint), Path(a.out), a.limit_val_batches, a.precision, a.cpu_bf16)
 
 
 if __name__ == "__main__":

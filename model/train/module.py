@@ -210,32 +210,39 @@ class DistanceModel(L.LightningModule):
         kwargs.setdefault("init_from", None)
         return super().load_from_checkpoint(checkpoint_path, *args, **kwargs)
 
-    def forward(self, maps: torch.Tensor) -> torch.Tensor:
+    def _input(self, maps: torch.Tensor) -> torch.Tensor:
         x = maps.float()
-        if self.hparams.channels_last:
-            x = x.contiguous(memory_format=torch.channels_last)
-        return self.net.split_targets(self.net(x))
+        return x.contiguous(memory_format=torch.channels_last) if self.hparams.channels_last else x
+
+    def forward(self, maps: torch.Tensor) -> torch.Tensor:
+        return self.net.split_targets(self.net(self._input(maps)))
 
     def _common_step(self, batch: dict, stage: str, batch_idx: int) -> torch.Tensor:
         dist = batch["distance"].float()
         mask = batch["mask"].bool()
-        out = self(batch["map"])
         # (sample, target) pairs whose target is on the input map weigh seen_target_weight
-        seen = target_seen(batch["map"], out.shape[1])
+        seen = target_seen(batch["map"], self.net.config.num_targets)
         hp = self.hparams
         weight = None if hp.seen_target_weight == 1 else torch.where(seen, float(hp.seen_target_weight), 1.0)
         # the loss on B_exp's cells alone, gathered once (MaskedCells: the same value as the
         # whole-map error under masked_mean, for a fraction of the work)
         cells = MaskedCells(mask)
-        if hp.regression:
-            err = huber_error(cells.take(out), cells.take(dist), hp.max_distance_m)
-            pred_bins = bins_from_distance(out.detach().float().clamp_min(0), self.metric_partition)
+        if stage == "train" and not hp.compile:
+            # training needs no whole-map output: the 1 x 1 head runs on B_exp's cells only
+            # (DistanceUNet.head_at; a compiled network keeps its whole-map forward)
+            out, picked = None, self.net.head_at(cells.take(self.net.features(self._input(batch["map"]))))
         else:
-            logits, true = cells.take(out), cells.take(bins_from_distance(dist, self.partition))
-            err = weighted_ce(logits, true, self.weights)
+            out = self(batch["map"])
+            picked = cells.take(out)
+        if hp.regression:
+            err = huber_error(picked, cells.take(dist), hp.max_distance_m)
+            pred_bins = None if out is None else bins_from_distance(out.detach().float().clamp_min(0), self.metric_partition)
+        else:
+            true = bins_from_distance(cells.take(dist), self.partition)
+            err = weighted_ce(picked, true, self.weights)
             if hp.near_cost_weight:
-                err = err + hp.near_cost_weight * near_cost(logits, true)
-            pred_bins = out.detach().argmax(2)
+                err = err + hp.near_cost_weight * near_cost(picked, true)
+            pred_bins = None if out is None else out.detach().argmax(2)
         loss = cells.mean(err, weight)  # the per-cell error once, for both losses
         if not torch.isfinite(loss):
             raise FloatingPointError(

@@ -29,6 +29,7 @@ import torch
 from datagen.world.bins import DEFAULT_PARTITION_M, bin_midpoints_m, distance_to_bins, validate_partition
 from datagen.world.categories import MAP_CHANNELS
 from datagen.world.topdown import GridSpec
+from model.precision import cpu_bf16_is_native
 
 BIN_VALUES = ("expected", "midpoint")
 
@@ -137,17 +138,19 @@ def forward_one(net: torch.nn.Module, local_map: np.ndarray, device: torch.devic
 
 
 class ModelDistance:
-    """The exported UNet on the CPU (or a given device). bf16 autocast on CPU about halves
-    the network's latency (`distnav bench train` measures it) and leaves the argmax bins
-    practically unchanged."""
+    """The exported UNet on the CPU (or a given device). bf16 autocast on a CPU with bf16
+    kernels about halves the network's latency and leaves the argmax bins practically
+    unchanged; on one without them (AVX2 only) it is 8-9x slower than fp32
+    (model/precision.py). `bf16` None (the default) takes it where it is native."""
 
-    def __init__(self, net: torch.nn.Module, config, device: str = "cpu", bf16: bool = True, bin_value: str = "expected",
+    def __init__(self, net: torch.nn.Module, config, device: str = "cpu", bf16: bool | None = None, bin_value: str = "expected",
                  far_min_prob: float | None = None):
         if bin_value not in BIN_VALUES:
             raise ValueError(f"bin_value must be one of {BIN_VALUES}, got {bin_value!r}")
         check_far_min_prob(far_min_prob)
         self.net, self.config, self.device = net, config, torch.device(device)
-        self.bf16, self.bin_value, self.far_min_prob = bf16, bin_value, far_min_prob
+        self.bf16 = cpu_bf16_is_native() if bf16 is None else bool(bf16)
+        self.bin_value, self.far_min_prob = bin_value, far_min_prob
         self.regression = config.partition_m is None
         self.partition_m = DEFAULT_PARTITION_M if self.regression else validate_partition(config.partition_m)
         self._mids = torch.as_tensor(bin_midpoints_m(self.partition_m), dtype=torch.float32).view(1, -1, 1, 1)
@@ -186,9 +189,10 @@ class CompletionDistance:
     frontier cell nearest to where the completed map puts the goal: SSCNav's "navigate on
     the completed semantic map", without its confidence head and learned policy."""
 
-    def __init__(self, net: torch.nn.Module, config: dict, device: str = "cpu", bf16: bool = True, threshold: float = 0.5):
+    def __init__(self, net: torch.nn.Module, config: dict, device: str = "cpu", bf16: bool | None = None, threshold: float = 0.5):
         self.net, self.config, self.device = net, config, torch.device(device)
-        self.bf16, self.threshold = bf16, threshold
+        self.bf16 = cpu_bf16_is_native() if bf16 is None else bool(bf16)  # as ModelDistance's
+        self.threshold = threshold
         self.partition_m = DEFAULT_PARTITION_M  # "far": at least 8 m from every completed goal cell
 
     @classmethod

@@ -99,7 +99,7 @@ class Navigator(SemExpDriving):
 
     @classmethod
     def from_export(cls, folder: str | Path, strategy: str | None = None, config: NavigatorConfig | None = None,
-                    door_classifier: DoorClassifier | None = None, device: str = "cpu", bf16: bool = True) -> Navigator:
+                    door_classifier: DoorClassifier | None = None, device: str = "cpu", bf16: bool | None = None) -> Navigator:
         """A navigator driven by an export; `strategy` overrides the config's (default "cf")."""
         cfg = config or NavigatorConfig()
         if strategy is not None and strategy != cfg.strategy:
