@@ -333,7 +333,9 @@ def test_unknown_figure_episode_is_refused_before_any_run(tiny_export_eval, tmp_
 
 def test_the_oracle_is_not_lured_to_a_goal_no_map_can_show(scene_kit):
     """A corridor with a plant on a 0.9 m counter 1.4 m behind the start (out of view) and a
-    floor plant 6.9 m ahead, beyond the depth range. The Oracle on the distance to the findable plant (what
+    floor plant 9.9 m ahead, beyond the depth range and its 1 m frontier band (at 6.9 m, on
+    an AVX2 CPU, the band came within 1.1 m of it: nearer than the counter plant, so the
+    test did not test). The Oracle on the distance to the findable plant (what
     run_house gives it, and what the model is trained on) walks to the floor plant and
     stops there; on the distance to every plant it first walks to the counter, where the
     plant never appears on its map, and its path is longer."""
@@ -344,12 +346,12 @@ def test_the_oracle_is_not_lured_to_a_goal_no_map_can_show(scene_kit):
     from navigator.eval.runner import run_episode
 
     kit = scene_kit()
-    kit.floor(-5.0, -0.8, 5.0, 0.8)
-    for x0, y0, x1, y1 in ((-5.12, -0.92, 5.12, -0.8), (-5.12, 0.8, 5.12, 0.92), (-5.12, -0.8, -5.0, 0.8), (5.0, -0.8, 5.12, 0.8)):
+    kit.floor(-5.0, -0.8, 8.0, 0.8)
+    for x0, y0, x1, y1 in ((-5.12, -0.92, 8.12, -0.8), (-5.12, 0.8, 8.12, 0.92), (-5.12, -0.8, -5.0, 0.8), (8.0, -0.8, 8.12, 0.8)):
         kit.wall(x0, y0, x1, y1)
     counter = kit.obj(None, (-4.5, 0.0), (1.0, 0.6, 0.9), kind="counter")
     kit.obj("potted plant", (-4.5, 0.0), (0.2, 0.2, 0.3), z0=0.9, support=counter, kind="small_plant")
-    kit.obj("potted plant", (4.5, 0.0), (0.4, 0.4, 1.0), kind="potted_plant")
+    kit.obj("potted plant", (7.5, 0.0), (0.4, 0.4, 1.0), kind="potted_plant")
     scene = kit.build("corridor")
     td = compute_topdown(scene)
     gt = target_distance_maps(scene, td)
