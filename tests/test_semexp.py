@@ -289,6 +289,20 @@ def test_training_checkpoints_resumes_and_exports(tmp_path, scene_kit):
     assert (tmp_path / "run" / "tb").is_dir()
     with pytest.raises(FileNotFoundError, match="no checkpoint"):
         train(dataclasses.replace(cfg, out=str(tmp_path / "empty")), resume=True, progress=False, houses=lambda rng: house)
+    # a resume with settings other than the run's is refused, naming them; nothing is written
+    before = sorted(p.name for p in (tmp_path / "run" / "checkpoints").iterdir())
+    other = dataclasses.replace(more, learning_rate=1e-4, env=dataclasses.replace(ecfg, max_steps=50))
+    with pytest.raises(ValueError, match=r"other settings \(env.max_steps: 40 -> 50, learning_rate: 2.5e-05 -> 0.0001\)"):
+        train(other, resume=True, progress=False, houses=lambda rng: house)
+    assert sorted(p.name for p in (tmp_path / "run" / "checkpoints").iterdir()) == before
+    # keep_checkpoints: only the newest n stay, the latest whole
+    kept = dataclasses.replace(more, total_frames=900, keep_checkpoints=1)
+    third = train(kept, resume=True, progress=False, houses=lambda rng: house)
+    (only,) = (tmp_path / "run" / "checkpoints").iterdir()
+    assert only.name == f"frames_{third['frames']}" and json.loads((only / "state.json").read_text())["frames"] == third["frames"]
+    assert json.loads((only / "state.json").read_text())["settings"] == kept.run_settings()
+    with pytest.raises(ValueError, match="keep_checkpoints must be an integer >= 0"):
+        dataclasses.replace(cfg, keep_checkpoints=-1)
 
 
 # ----------------------------------------------------------------------------- the evaluator

@@ -15,11 +15,14 @@ SemExp's sigmoid). The budget counts frames (low-level steps, as SemExp's 10 M
 Writes, under `out`: tb/ (SB3's TensorBoard: rollout reward and success, train losses, and
 rollout/spl, rollout/frames, val/success, val/spl), checkpoints/frames_<n>/ (policy weights
 in safetensors, the optimiser state as tensors read back with torch.load(weights_only=True),
-state.json: frames, timesteps, updates, the val history), val.jsonl (one line per
+state.json: frames, timesteps, updates, the val history, the run's settings; the newest
+`keep_checkpoints` of them, or all), val.jsonl (one line per
 validation), config.yaml; and `export_dir`: the export of the best validation SPL (the last
 policy's until a validation has run), config.json naming its frames and val scores.
 
-Resuming restores the weights, the optimiser, the counters and the best score; the
+Resuming restores the weights, the optimiser, the counters and the best score, and refuses
+settings other than the run's (all but RESUMABLE_SETTINGS: the budget, the checkpoint and
+validation intervals, the paths, how the environments are hosted); the
 environments restart from a seed derived from the frames done (their simulators' states
 are not saved), so a resumed run is not bit-identical to an uninterrupted one.
 """
@@ -62,6 +65,7 @@ class SemExpTrainConfig:
     max_grad_norm: float = 0.5
     seed: int = 0
     checkpoint_every_frames: int = 100_000
+    keep_checkpoints: int = 0  # the newest n checkpoints stay on disk; 0: all of them
     val_every_frames: int = 250_000
     val_houses: int = 20  # validation houses 0..n-1 of the world, val_episodes_per_house each (the evaluator's episodes)
     val_episodes_per_house: int = 2
@@ -71,6 +75,8 @@ class SemExpTrainConfig:
         require(self.vec_env in ("subproc", "dummy"), "vec_env", self.vec_env, f"vec_env must be 'subproc' or 'dummy', got {self.vec_env!r}")
         require_counts(self, "total_frames", "n_envs", "n_steps", "batch_size", "n_epochs", "checkpoint_every_frames",
                        "val_every_frames", "val_houses", "val_episodes_per_house", "torch_threads")
+        require(isinstance(self.keep_checkpoints, int) and self.keep_checkpoints >= 0, "keep_checkpoints", self.keep_checkpoints,
+                f"keep_checkpoints must be an integer >= 0 (0: keep all), got {self.keep_checkpoints!r}")
         require(self.batch_size <= self.n_steps * self.n_envs, "batch_size", self.batch_size, f"batch_size {self.batch_size} exceeds the rollout of n_steps x n_envs = {self.n_steps * self.n_envs}")
         for name in ("learning_rate", "gamma", "gae_lambda", "clip_range", "clip_range_vf", "ent_coef", "vf_coef", "max_grad_norm"):
             v = getattr(self, name)
@@ -81,6 +87,39 @@ class SemExpTrainConfig:
     @property
     def network(self) -> SemExpNetConfig:
         return SemExpNetConfig(map_size_cells=self.env.navigator.mapper.local_size_cells)
+
+    def run_settings(self) -> dict:
+        """What defines the run, which a resume must not change: everything but the budget,
+        the bookkeeping (RESUMABLE_SETTINGS) and the paths."""
+        return json.loads(json.dumps({k: v for k, v in asdict(self).items() if k not in RESUMABLE_SETTINGS}))
+
+
+# settings a resumed run may change: the budget, how often it checkpoints and validates,
+# how many checkpoints it keeps, where it writes, and how its environments are hosted
+RESUMABLE_SETTINGS = ("total_frames", "checkpoint_every_frames", "keep_checkpoints", "val_every_frames", "out", "export_dir",
+                      "vec_env", "torch_threads")
+
+
+def check_resume_settings(cfg: SemExpTrainConfig, state: dict, ckpt: Path) -> None:
+    """Refuse a resume whose settings differ from the run's (saved in each checkpoint's
+    state.json); a checkpoint from before this check holds none and takes cfg's."""
+    saved = state.get("settings")
+    if saved is None:
+        return
+    mine = cfg.run_settings()
+
+    def flat(d: dict, prefix: str = "") -> dict:
+        out = {}
+        for k, v in d.items():
+            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+        return out
+
+    a, b = flat(saved), flat(mine)
+    diff = sorted(k for k in a.keys() | b.keys() if a.get(k) != b.get(k))
+    if diff:
+        shown = ", ".join(f"{k}: {a.get(k)!r} -> {b.get(k)!r}" for k in diff[:6])
+        raise ValueError(f"--resume: checkpoint {ckpt} was trained with other settings ({shown}); only "
+                         f"{', '.join(RESUMABLE_SETTINGS)} may change on a resume (or start a new run in another --out)")
 
 
 def _make_env(cfg: SemExpEnvConfig, houses=None):
@@ -138,9 +177,24 @@ def save_checkpoint(model, folder: Path, state: dict) -> Path:
     return folder
 
 
+def checkpoints(out: str | Path) -> list[Path]:
+    """The run's checkpoint folders, oldest first."""
+    return sorted((Path(out) / "checkpoints").glob("frames_*"), key=lambda p: int(p.name.split("_")[1]))
+
+
 def latest_checkpoint(out: str | Path) -> Path | None:
-    found = sorted((Path(out) / "checkpoints").glob("frames_*"), key=lambda p: int(p.name.split("_")[1]))
+    found = checkpoints(out)
     return found[-1] if found else None
+
+
+def prune_checkpoints(out: str | Path, keep: int) -> list[Path]:
+    """Remove all but the newest `keep` checkpoints (0: none removed); the removed ones."""
+    import shutil
+
+    old = checkpoints(out)[:-keep] if keep else []
+    for folder in old:
+        shutil.rmtree(folder)
+    return old
 
 
 def load_checkpoint(model, folder: Path) -> dict:
@@ -211,6 +265,7 @@ def train(cfg: SemExpTrainConfig, resume: bool = False, progress: bool = True, h
     venv_seed = cfg.seed
     if ckpt is not None:
         state = json.loads((ckpt / "state.json").read_text())
+        check_resume_settings(cfg, state, ckpt)
         venv_seed = cfg.seed + int(state["frames"])
     venv = make_vec_env(cfg, venv_seed, houses)
     model = make_ppo(cfg, venv, str(out / "tb"))
@@ -261,8 +316,9 @@ def train(cfg: SemExpTrainConfig, resume: bool = False, progress: bool = True, h
             return state["frames"] < cfg.total_frames
 
         def _checkpoint(self) -> None:
-            state.update(timesteps=model.num_timesteps, updates=model._n_updates)
+            state.update(timesteps=model.num_timesteps, updates=model._n_updates, settings=cfg.run_settings())
             save_checkpoint(model, out / "checkpoints" / f"frames_{state['frames']}", state)
+            prune_checkpoints(out, cfg.keep_checkpoints)  # after the new one is whole
 
         def _on_training_end(self) -> None:
             self.bar.close()
@@ -290,8 +346,8 @@ def parser(prog: str | None = None):
     ap.add_argument("--total-frames", type=int, default=d.total_frames, help="budget in frames (low-level steps, all environments)")
     ap.add_argument("--n-envs", type=int, default=d.n_envs, help="environments, one worker process each")
     ap.add_argument("--vec-env", default=d.vec_env, choices=["subproc", "dummy"], help="worker processes, or all in this one")
-    for name in ("n_steps", "batch_size", "n_epochs", "seed", "checkpoint_every_frames", "val_every_frames", "val_houses",
-                 "val_episodes_per_house"):
+    for name in ("n_steps", "batch_size", "n_epochs", "seed", "checkpoint_every_frames", "keep_checkpoints", "val_every_frames",
+                 "val_houses", "val_episodes_per_house"):
         ap.add_argument("--" + name.replace("_", "-"), type=int, default=getattr(d, name))
     for name in ("learning_rate", "gamma", "gae_lambda", "clip_range", "clip_range_vf", "ent_coef", "vf_coef", "max_grad_norm"):
         ap.add_argument("--" + name.replace("_", "-"), type=float, default=getattr(d, name))
