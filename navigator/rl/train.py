@@ -69,6 +69,9 @@ class SemExpTrainConfig:
     val_every_frames: int = 250_000
     val_houses: int = 20  # validation houses 0..n-1 of the world, val_episodes_per_house each (the evaluator's episodes)
     val_episodes_per_house: int = 2
+    # torch threads of the learner process: its PPO updates run while the environments wait
+    # (on-policy), so they may use every core; on an AVX2-only CPU an update is about half
+    # of the wall time (reports/2026-12-18-cpu-precision.md)
     torch_threads: int = 1
 
     def __post_init__(self) -> None:
@@ -347,7 +350,7 @@ def parser(prog: str | None = None):
     ap.add_argument("--n-envs", type=int, default=d.n_envs, help="environments, one worker process each")
     ap.add_argument("--vec-env", default=d.vec_env, choices=["subproc", "dummy"], help="worker processes, or all in this one")
     for name in ("n_steps", "batch_size", "n_epochs", "seed", "checkpoint_every_frames", "keep_checkpoints", "val_every_frames",
-                 "val_houses", "val_episodes_per_house"):
+                 "val_houses", "val_episodes_per_house", "torch_threads"):
         ap.add_argument("--" + name.replace("_", "-"), type=int, default=getattr(d, name))
     for name in ("learning_rate", "gamma", "gae_lambda", "clip_range", "clip_range_vf", "ent_coef", "vf_coef", "max_grad_norm"):
         ap.add_argument("--" + name.replace("_", "-"), type=float, default=getattr(d, name))

@@ -34,3 +34,4 @@ keep_checkpoints: 1  # the newest only: the run's folder is tracked in git (data
 val_every_frames: 250000
 val_houses: 20
 val_episodes_per_house: 2
+torch_threads: 2  # the learner's updates, while the 2 environment processes wait
