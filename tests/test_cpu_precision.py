@@ -104,3 +104,16 @@ def test_the_navigators_network_runs_bf16_only_where_native(native, tmp_path):
     out = ModelDistance.from_export(folder, bf16=False).raw(x)
     torch.testing.assert_close(out, fp32, rtol=1e-4, atol=1e-4)  # fp32: the network's own output
     assert CompletionDistance(net, {}, threshold=0.5).bf16 is native
+
+
+def test_local_sessions_say_whether_the_networks_ran_in_bf16(native):
+    from navigator.eval.records import session_line
+    from navigator.eval.suite_report import runs_line
+
+    local = session_line(6, 120.0, 2, "local")
+    assert local == {"kind": "session", "runs": 6, "wall_s": 120.0, "workers": 2, "backend": "local", "network_bf16": native}
+    assert "network_bf16" not in session_line(6, 120.0, 2, "ray")  # Ray workers decide on their machines
+    line = runs_line(6, [local])
+    assert line == f"- 6 episode runs in 2.0 min on 2 worker process(es), networks in {'bf16' if native else 'fp32'}: 180 episodes per hour"
+    older = {k: v for k, v in local.items() if k != "network_bf16"}  # records from before the setting
+    assert runs_line(6, [older]) == "- 6 episode runs in 2.0 min on 2 worker process(es): 180 episodes per hour"

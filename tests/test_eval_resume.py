@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from model.precision import cpu_bf16_is_native
 from navigator import cli
 from navigator.eval.episodes import SuiteConfig, make_episodes
 from navigator.eval.evaluate import evaluate, main, prepare
@@ -188,6 +189,7 @@ def test_a_torn_last_line_is_dropped_with_a_message_and_run_again(reference, tmp
     path = Path(cfg.out) / RECORDS_FILE
     lines = path.read_bytes().splitlines(keepends=True)
     assert b'"kind":"session"' in lines[-1] and b'"kind":"episode"' in lines[-2]
+    assert json.loads(lines[-1])["network_bf16"] is cpu_bf16_is_native()  # the precision the networks ran in here
     torn = lines[-2][: len(lines[-2]) // 2]
     path.write_bytes(b"".join(lines[:-2]) + torn)  # killed in the middle of writing the 4th run
     log = read_records(path)

@@ -2,7 +2,7 @@
 
     {"kind": "run", "format": "distnav-eval-records", "version": 1, "identity": {...}}   # line 1
     {"kind": "episode", "record": {...}, "confusion_key": ..., "confusion": [[...]], "timing_ms": {...}}
-    {"kind": "session", "runs": 12, "wall_s": 81.4, "workers": 2, "backend": "local"}
+    {"kind": "session", "runs": 12, "wall_s": 81.4, "workers": 2, "backend": "local", "network_bf16": false}
 
 The first line is the run's identity (`run_identity`): the settings that decide its results
 (the EvalConfig less `out` and `workers`), the exports' digests, the house ranges and the
@@ -344,10 +344,22 @@ class RecordsWriter:
         self._line(encode_result(result))
 
     def session(self, runs: int, wall_s: float, workers: int, backend: str) -> None:
-        self._line(dumps({"kind": "session", "runs": runs, "wall_s": round(wall_s, 3), "workers": workers, "backend": backend}))
+        self._line(dumps(session_line(runs, wall_s, workers, backend)))
 
     def close(self) -> None:
         self._f.close()
+
+
+def session_line(runs: int, wall_s: float, workers: int, backend: str) -> dict:
+    """A session's line. Local sessions also say whether the networks ran in bf16 on this CPU
+    (model/precision.py: only where it has bf16 kernels), so runs of two machines can be told
+    apart; Ray workers decide on their own machines, and their sessions leave it out."""
+    line = {"kind": "session", "runs": runs, "wall_s": round(wall_s, 3), "workers": workers, "backend": backend}
+    if backend == "local":
+        from model.precision import cpu_bf16_is_native
+
+        line["network_bf16"] = cpu_bf16_is_native()
+    return line
 
 
 def write_records(path: Path, identity: dict, results: list[EpisodeResult], sessions: list[dict]) -> None:

@@ -92,8 +92,13 @@ def runs_line(n_runs: int, sessions: Sequence[Mapping]) -> str:
     runs are in the records, not in the time)."""
     timed = [s for s in sessions if s.get("runs")]
     n_timed, wall_s = sum(int(s["runs"]) for s in timed), sum(float(s["wall_s"]) for s in timed)
-    how = " / ".join(dict.fromkeys(f"{s['workers']} worker process(es)" if s.get("backend", "local") == "local" else "Ray tasks"
-                                   for s in timed)) or "no session"
+    def host(s: Mapping) -> str:
+        if s.get("backend", "local") != "local":
+            return "Ray tasks"
+        net = {True: ", networks in bf16", False: ", networks in fp32"}.get(s.get("network_bf16"), "")  # older records: unsaid
+        return f"{s['workers']} worker process(es){net}"
+
+    how = " / ".join(dict.fromkeys(host(s) for s in timed)) or "no session"
     rate = f"{3600 * n_timed / wall_s:.0f} episodes per hour" if wall_s > 0 else "episodes per hour unknown"
     if len(timed) <= 1 and n_timed == n_runs:
         return f"- {n_runs} episode runs in {wall_s / 60:.1f} min on {how}: {rate}"
