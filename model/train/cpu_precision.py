@@ -47,11 +47,10 @@ def apply_cpu_bf16(cfg) -> str | None:
     """On the subcommand's parsed config (jsonargparse Namespace): replace a bf16 precision
     by 32-true where `cfg.cpu_bf16` says so for a CPU run; the message said, or None."""
     setting, asked = cfg.get("cpu_bf16", "auto"), str(cfg.trainer.precision)
-    if not runs_on_cpu(cfg.trainer.accelerator) or cpu_precision(asked, setting) == asked:
-        if setting not in CPU_BF16_SETTINGS:
-            raise ValueError(f"--cpu_bf16 must be one of {CPU_BF16_SETTINGS}, got {setting!r}")
+    resolved = cpu_precision(asked, setting)  # checks the setting, on a GPU run too
+    if not runs_on_cpu(cfg.trainer.accelerator) or resolved == asked:
         return None
-    cfg.trainer.precision = "32-true"
+    cfg.trainer.precision = resolved
     why = "this CPU has no bf16 kernels (AVX2 only), where bf16 is about 8x slower than fp32" if setting == "auto" else "--cpu_bf16 off"
     msg = f"[train] trainer.precision {asked} -> 32-true: {why} (model/train/cpu_precision.py; --cpu_bf16 on keeps bf16)"
     print(msg, file=sys.stderr)
