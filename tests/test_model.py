@@ -802,6 +802,7 @@ def test_the_shipped_export_loads_and_predicts():
     assert out.shape == (1, 30, 240, 240) and torch.isfinite(out).all()
 
 
+@pytest.mark.filterwarnings("ignore:You are trying to `self.log\\(\\)`")  # the step called without a Trainer
 @pytest.mark.parametrize("regression", [False, True], ids=["bins", "regression"])
 def test_the_training_step_runs_the_head_on_b_exps_cells_with_the_whole_maps_loss_and_gradients(regression):
     """The training step computes the 1 x 1 head on B_exp's cells only (DistanceUNet.head_at):
@@ -834,7 +835,7 @@ def test_the_training_step_runs_the_head_on_b_exps_cells_with_the_whole_maps_los
         flat = near_cost(out.permute(0, 3, 4, 1, 2).reshape(-1, 6, 5), bins.permute(0, 2, 3, 1).reshape(-1, 6))
         ref = masked_mean(err + 0.5 * flat.view(2, 240, 240, 6).permute(0, 3, 1, 2), mask, pw)
     ref_grads = torch.autograd.grad(ref, params)
-    assert float(loss) == pytest.approx(float(ref), rel=1e-5)
+    assert float(loss.detach()) == pytest.approx(float(ref.detach()), rel=1e-5)
     for a, b in zip(grads, ref_grads, strict=True):
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
     # the head on gathered cells is the 1 x 1 head's output there
