@@ -5,9 +5,7 @@
 # 100 k frames and a validation (20 val houses x 2 episodes) every 250 k; the best val SPL
 # is exported to data/exports/semexp. On 2 CPU cores: 83 frames/s, 3.3 h per million frames,
 # so 3 M frames take about 10 h (`distnav bench semexp --world mp3d --frames 6000 --n-envs 2`,
-# reports/2026-12-17-semexp-baseline.md); it checkpoints and resumes (--resume). The run's
-# folder (config.yaml, val.jsonl, tb/, its newest checkpoint) and its export are tracked in
-# git, so that the 10-hour run goes on from one working session to the next.
+# reports/2026-12-17-semexp-baseline.md); it checkpoints and resumes (--resume).
 #   distnav train-semexp --config navigator/rl/configs/semexp.yaml [--resume]
 world: mp3d
 semantics: detector
@@ -30,7 +28,7 @@ vf_coef: 0.5
 max_grad_norm: 0.5
 seed: 0
 checkpoint_every_frames: 100000
-keep_checkpoints: 1  # the newest only: the run's folder is tracked in git (data/README.md) to go on across machines
+keep_checkpoints: 1  # the newest only: a checkpoint is 25 MB, and 30 of them would be 750 MB
 val_every_frames: 250000
 val_houses: 20
 val_episodes_per_house: 2
