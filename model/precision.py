@@ -40,5 +40,5 @@ def resolve_cpu_bf16(setting: str) -> bool:
     """"auto": bf16 where this CPU computes it natively (cpu_bf16_is_native); "on": bf16;
     "off": fp32."""
     if setting not in CPU_BF16_SETTINGS:
-        raise ValueError(f"cpu_bf16 must be one of {CPU_BF16_SETTINGS}, got {setting!r}")
+        raise ValueError(f"--cpu_bf16 must be one of {CPU_BF16_SETTINGS}, got {setting!r}")
     return cpu_bf16_is_native() if setting == "auto" else setting == "on"

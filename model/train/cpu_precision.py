@@ -15,7 +15,7 @@ import sys
 
 import torch
 
-from model.precision import CPU_BF16_SETTINGS, resolve_cpu_bf16
+from model.precision import resolve_cpu_bf16
 
 BF16_PRECISIONS = ("bf16-mixed", "bf16-true", "bf16")
 
@@ -38,9 +38,8 @@ def runs_on_cpu(accelerator) -> bool:
 def cpu_precision(asked: str, setting: str = "auto") -> str:
     """The precision a CPU run trains (or validates) in when `asked` for: 32-true in place
     of a bf16 precision where `setting` turns bf16 off on this CPU, else `asked`."""
-    if setting not in CPU_BF16_SETTINGS:
-        raise ValueError(f"--cpu_bf16 must be one of {CPU_BF16_SETTINGS}, got {setting!r}")
-    return "32-true" if str(asked) in BF16_PRECISIONS and not resolve_cpu_bf16(setting) else str(asked)
+    native = resolve_cpu_bf16(setting)  # checks the setting, whatever is asked
+    return "32-true" if str(asked) in BF16_PRECISIONS and not native else str(asked)
 
 
 def apply_cpu_bf16(cfg) -> str | None:

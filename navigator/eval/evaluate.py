@@ -60,7 +60,6 @@ from navigator.eval.records import (
     export_entry,
     read_records,
     run_identity,
-    session_line,
 )
 from navigator.eval.rundir import OutDirConflict, OutDirLock, OutDirLocked, clear_run, entries
 from navigator.eval.runner import DEFAULT_METHODS, METHODS, SEMANTICS, EpisodeResult, EvalConfig, Runs
@@ -242,8 +241,7 @@ def run(plan: Plan, progress: bool = True, backend: str = "local", address: str 
     wall_s = time.perf_counter() - t0
     sessions = list(plan.sessions)
     if new:
-        plan.writer.session(len(new), wall_s, cfg.workers, backend)
-        sessions.append(session_line(len(new), wall_s, cfg.workers, backend))
+        sessions.append(plan.writer.session(len(new), wall_s, cfg.workers, backend))
     results = plan.done + new
     missing = expected - {r.key for r in results}
     if missing:

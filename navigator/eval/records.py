@@ -343,8 +343,11 @@ class RecordsWriter:
     def append(self, result: EpisodeResult) -> None:
         self._line(encode_result(result))
 
-    def session(self, runs: int, wall_s: float, workers: int, backend: str) -> None:
-        self._line(dumps(session_line(runs, wall_s, workers, backend)))
+    def session(self, runs: int, wall_s: float, workers: int, backend: str) -> dict:
+        """Append a session's line (session_line); the line."""
+        line = session_line(runs, wall_s, workers, backend)
+        self._line(dumps(line))
+        return line
 
     def close(self) -> None:
         self._f.close()

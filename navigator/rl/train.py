@@ -109,18 +109,11 @@ def check_resume_settings(cfg: SemExpTrainConfig, state: dict, ckpt: Path) -> No
     saved = state.get("settings")
     if saved is None:
         return
-    mine = cfg.run_settings()
+    from navigator.eval.records import differences
 
-    def flat(d: dict, prefix: str = "") -> dict:
-        out = {}
-        for k, v in d.items():
-            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
-        return out
-
-    a, b = flat(saved), flat(mine)
-    diff = sorted(k for k in a.keys() | b.keys() if a.get(k) != b.get(k))
+    diff = differences(saved, cfg.run_settings(), limit=6)
     if diff:
-        shown = ", ".join(f"{k}: {a.get(k)!r} -> {b.get(k)!r}" for k in diff[:6])
+        shown = ", ".join(diff)
         raise ValueError(f"--resume: checkpoint {ckpt} was trained with other settings ({shown}); only "
                          f"{', '.join(RESUMABLE_SETTINGS)} may change on a resume (or start a new run in another --out)")
 
