@@ -31,6 +31,13 @@ class NavigatorConfig:
     # when its probability is at least far_min_prob: a lower value trusts fewer "nearer"
     # readings (issue 20: on mp3d, far cells read nearer pulled Ours-CF off the fallback).
     far_min_prob: float | None = None
+    # And, when set, a cell is far also when its value (the predicted distance in metres after
+    # the smoothing; the Oracle's true one) is at least far_value_m: a "nearer" reading then
+    # sets a mid-term goal only when it is near enough to be worth a detour (issue 20: on
+    # long mp3d episodes the weak [4, 8) m readings made Ours-CF explore like FrontierExp).
+    # Such cells are then no candidates at all, not even inside goal_tie_m of the best one.
+    # None: the bin rule alone.
+    far_value_m: float | None = None
     # Once every candidate reads far (the random fallback), keep to the fallback for this
     # many more steps before a prediction may give a mid-term goal again: a single prediction's
     # "nearer" cell then does not break the random explorer's run to its corner (issue 20:
@@ -112,6 +119,8 @@ class NavigatorConfig:
         if self.strategy not in NAV_STRATEGIES:
             raise ValueError(f"unknown strategy {self.strategy!r}; expected one of {NAV_STRATEGIES}")
         check_far_min_prob(self.far_min_prob)
+        if self.far_value_m is not None and not 0 < self.far_value_m < math.inf:
+            raise ValueError(f"far_value_m must be > 0 and finite, or None, got {self.far_value_m}")
         if self.bin_value not in BIN_VALUES:
             raise ValueError(f"bin_value must be one of {BIN_VALUES}, got {self.bin_value!r}")
         if self.verify_max_misses < 0:
@@ -128,8 +137,11 @@ class NavigatorConfig:
             raise ValueError(f"target_min_vote_fraction must be in [0, 1], got {self.target_min_vote_fraction}")
         if not 0 < self.door_sector_deg <= 360 or not 0 <= self.door_threshold <= 1:
             raise ValueError("door_sector_deg must be in (0, 360] and door_threshold in [0, 1]")
-        if min(self.frontier_radius_m, self.goal_keep_margin_m, self.goal_done_radius_m, self.collision_min_move_m, self.support_reach_m, self.goal_tie_m, self.blocked_stop_radius_m) < 0:
-            raise ValueError("radii, margins and collision_min_move_m must be >= 0")
+        lengths = ("frontier_radius_m", "goal_keep_margin_m", "goal_done_radius_m", "collision_min_move_m", "support_reach_m",
+                   "goal_tie_m", "blocked_stop_radius_m")
+        negative = [f"{n} = {getattr(self, n)}" for n in lengths if not getattr(self, n) >= 0]
+        if negative:
+            raise ValueError(f"radii, margins and collision_min_move_m must be >= 0, got {', '.join(negative)}")
         if not isinstance(self.observation, ObservationConfig):
             raise ValueError(f"observation must be an ObservationConfig, got {type(self.observation).__name__}")
         if self.observation.median_limit_m <= self.mapper.camera.max_depth_m:

@@ -262,7 +262,10 @@ class Navigator(SemExpDriving):
         if self.config.value_smoothing_m > 0 and self.config.strategy != "oracle":  # the Oracle stays the true distance
             value = smooth_value(value, self.config.value_smoothing_m / self.config.planner.cell_size_m)
         self._value[r0 : r0 + n, c0 : c0 + n] = value
-        self._far[r0 : r0 + n, c0 : c0 + n] = self.prediction.target_far(t)
+        far = self.prediction.target_far(t)
+        if self.config.far_value_m is not None:  # NavigatorConfig.far_value_m
+            far = far | (value >= self.config.far_value_m)
+        self._far[r0 : r0 + n, c0 : c0 + n] = far
 
     def _vote(self, labels: np.ndarray) -> None:
         """Count this frame into the votes (navigator.agent.targets.add_votes)."""
@@ -468,6 +471,8 @@ class Navigator(SemExpDriving):
             cand &= ~self.done[sl]
         # a goal already inside the stop radius would be "reached" at once
         cand &= reach > near
+        if cfg.far_value_m is not None:  # far by value: no candidate, not even inside a tie (goal_tie_m)
+            cand &= ~self._far[sl]
         strategy = "cf" if cfg.strategy == "oracle" else cfg.strategy
         prev = None if self.goal_rc is None else (self.goal_rc[0] - r0, self.goal_rc[1] - c0)
         if prev is not None and not (0 <= prev[0] < cand.shape[0] and 0 <= prev[1] < cand.shape[1]):

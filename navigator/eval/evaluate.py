@@ -47,6 +47,7 @@ from tqdm import tqdm
 from datagen.stage_cli import invocation, save_config, stage_parser
 from datagen.world.worlds import WORLDS
 from navigator.agent.config import NavigatorConfig
+from navigator.agent.stall import STALL_FALLBACKS
 from navigator.eval.backends import BACKENDS, HouseTask, run_houses
 from navigator.eval.episodes import MAX_EPISODES_PER_HOUSE, EpisodeSpec, SuiteConfig, load_episodes, make_episodes, save_episodes
 from navigator.eval.records import (
@@ -302,13 +303,19 @@ def parser(prog: str | None = None):
     ap.add_argument("--predict-every", type=int, default=nav.predict_every_steps, help="steps between two predictions of the network")
     ap.add_argument("--far-min-prob", type=float | None, default=nav.far_min_prob,
                     help="a cell is far (the last bin) when that bin's probability is at least this; default: when it is the most likely bin")
+    ap.add_argument("--goal-tie-m", type=float, default=nav.goal_tie_m,
+                    help="CF / DEF: predicted distances within this of the best are a tie, broken by the planner's distance")
+    ap.add_argument("--far-value-m", type=float | None, default=nav.far_value_m,
+                    help="a cell is far also when its predicted distance (m, after the smoothing) is at least this; default: the bin rule alone")
     ap.add_argument("--fallback-hold-steps", type=int, default=nav.fallback_hold_steps,
                     help="once every candidate reads far, keep to the random fallback this many steps before a prediction may "
                          "set a goal again; 0: no hold")
     ap.add_argument("--stall-window-steps", type=int, default=stall.window_steps,
-                    help=f"the stall fallback ({stall.fallback}) for --stall-fallback-steps when the explored area grew "
+                    help="the stall fallback (--stall-fallback) for --stall-fallback-steps when the explored area grew "
                          f"< {stall.min_gain_m2:g} m^2 over this many strategy steps (navigator/agent/stall.py); 0: never")
     ap.add_argument("--stall-fallback-steps", type=int, default=stall.fallback_steps, help="steps the stall fallback drives")
+    ap.add_argument("--stall-fallback", default=stall.fallback, choices=list(STALL_FALLBACKS),
+                    help="the baseline that drives after a stall: FrontierExp (frontier) or RandomExp from its next corner (random)")
     ap.add_argument("--figures", type=int, default=EvalConfig.figures, help="episodes (first of the first houses) with an MP4 and a PNG strip")
     ap.add_argument("--figure-episodes", type=int, nargs="*", default=[],
                     help="these episode ids instead (episodes.json; house_seed * 100 + index in the house)")
@@ -329,8 +336,9 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
                             max_steps=a.max_steps, seed=a.seed, scenes_dir=a.scenes_dir)
         nav = NavigatorConfig()
         nav = replace(nav, bin_value=a.bin_value, predict_every_steps=a.predict_every, value_smoothing_m=a.value_smoothing_m,
-                      far_min_prob=a.far_min_prob, fallback_hold_steps=a.fallback_hold_steps,
-                      stall=replace(nav.stall, window_steps=a.stall_window_steps, fallback_steps=a.stall_fallback_steps))
+                      far_min_prob=a.far_min_prob, far_value_m=a.far_value_m, goal_tie_m=a.goal_tie_m, fallback_hold_steps=a.fallback_hold_steps,
+                      stall=replace(nav.stall, window_steps=a.stall_window_steps, fallback_steps=a.stall_fallback_steps,
+                                    fallback=a.stall_fallback))
         for f in [a.export, *a.ablation]:
             if not (Path(f) / "config.json").is_file() and (any(m.startswith("Ours") for m in a.methods) or f != a.export):
                 raise ValueError(f"export {f}: no config.json there (train one with `distnav train`, or pass --export)")

@@ -192,10 +192,11 @@ def comparable(identity: Mapping[str, Any], for_merge: bool = False) -> dict:
     nav = s.get("navigator")
     if isinstance(nav, Mapping):
         # settings added later compare as before they existed where they change nothing:
-        # SemExp's goal interval (issue 23) without SemExp rows, far_min_prob unset, no
+        # SemExp's goal interval (issue 23) without SemExp rows, far_min_prob or far_value_m unset, no
         # fallback hold
         drop = {"semexp_every_steps"} if "SemExp" not in full.get("methods", ()) else set()
         drop |= {"far_min_prob"} if nav.get("far_min_prob") is None else set()
+        drop |= {"far_value_m"} if nav.get("far_value_m") is None else set()
         drop |= {"fallback_hold_steps"} if not nav.get("fallback_hold_steps") else set()
         s["navigator"] = {k: v for k, v in nav.items() if k not in drop}
     out = {**identity, "settings": s}
