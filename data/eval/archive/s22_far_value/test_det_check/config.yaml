@@ -1,0 +1,35 @@
+# distnav eval --config navigator/configs/mp3d.yaml --houses 8 --methods RandomExp FrontierExp --semantics detector --workers 2 --figures 0 --out data/eval/s22_test_det_check
+export: data/exports/mp3d
+out: data/eval/s22_test_det_check
+world: mp3d
+split: test
+first_house: 0
+houses: 8
+scenes_dir: ''
+episodes_per_house: 3
+max_steps: 500
+seed: 0
+workers: 2
+backend: local
+methods:
+- RandomExp
+- FrontierExp
+semantics:
+- detector
+ablation: []
+ssc_export: ''
+semexp_export: ''
+door_export: ''
+bin_value: expected
+value_smoothing_m: 0.5
+predict_every: 4
+fallback_hold_steps: 0
+stall_window_steps: 50
+stall_fallback_steps: 50
+stall_fallback: frontier
+figures: 0
+figure_episodes: []
+figure_methods:
+- Ours-CF
+strict: false
+overwrite: false
