@@ -105,12 +105,13 @@ def test_the_evaluator_takes_the_setting_the_stall_fallback_and_the_tie(tmp_path
     out = tmp_path / "run"
     main(["--out", str(out), "--world", "small", "--houses", "1", "--episodes-per-house", "1", "--max-steps", "5",
           "--methods", "RandomExp", "--figures", "0", "--workers", "1", "--far-value-m", "6", "--stall-fallback", "random",
-          "--goal-tie-m", "0.2"])
+          "--goal-tie-m", "0.2", "--goal-done-radius-m", "2"])
     saved = yaml.safe_load((out / "config.yaml").read_text())
     assert saved["far_value_m"] == 6.0 and saved["stall_fallback"] == "random" and saved["goal_tie_m"] == 0.2
+    assert saved["goal_done_radius_m"] == 2.0
     run = json.loads((out / "records.jsonl").read_text().splitlines()[0])
     nav = run["identity"]["settings"]["navigator"]
-    assert nav["far_value_m"] == 6.0 and nav["stall"]["fallback"] == "random" and nav["goal_tie_m"] == 0.2
+    assert nav["far_value_m"] == 6.0 and nav["stall"]["fallback"] == "random" and nav["goal_tie_m"] == 0.2 and nav["goal_done_radius_m"] == 2.0
     for argv, named in [(["--far-value-m", "0"], "far_value_m"), (["--stall-fallback", "corner"], "corner"),
                           (["--goal-tie-m", "-1"], "goal_tie_m = -1.0")]:
         with pytest.raises(SystemExit) as e:

@@ -305,6 +305,8 @@ def parser(prog: str | None = None):
                     help="a cell is far (the last bin) when that bin's probability is at least this; default: when it is the most likely bin")
     ap.add_argument("--goal-tie-m", type=float, default=nav.goal_tie_m,
                     help="CF / DEF: predicted distances within this of the best are a tie, broken by the planner's distance")
+    ap.add_argument("--goal-done-radius-m", type=float, default=nav.goal_done_radius_m,
+                    help="a reached or failed mid-term goal rules out the candidates within this radius (m)")
     ap.add_argument("--far-value-m", type=float | None, default=nav.far_value_m,
                     help="a cell is far also when its predicted distance (m, after the smoothing) is at least this; default: the bin rule alone")
     ap.add_argument("--fallback-hold-steps", type=int, default=nav.fallback_hold_steps,
@@ -336,7 +338,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
                             max_steps=a.max_steps, seed=a.seed, scenes_dir=a.scenes_dir)
         nav = NavigatorConfig()
         nav = replace(nav, bin_value=a.bin_value, predict_every_steps=a.predict_every, value_smoothing_m=a.value_smoothing_m,
-                      far_min_prob=a.far_min_prob, far_value_m=a.far_value_m, goal_tie_m=a.goal_tie_m, fallback_hold_steps=a.fallback_hold_steps,
+                      far_min_prob=a.far_min_prob, far_value_m=a.far_value_m, goal_tie_m=a.goal_tie_m, goal_done_radius_m=a.goal_done_radius_m, fallback_hold_steps=a.fallback_hold_steps,
                       stall=replace(nav.stall, window_steps=a.stall_window_steps, fallback_steps=a.stall_fallback_steps,
                                     fallback=a.stall_fallback))
         for f in [a.export, *a.ablation]:
