@@ -1,16 +1,20 @@
-"""Shared fixtures: a tiny builder of hand-made labelled scenes (boxes on a floor slab)."""
+"""Shared fixtures: a tiny builder of hand-made labelled scenes (boxes on a floor slab), and the
+small world's first test house with its suite episodes."""
 
 from __future__ import annotations
 
 import os
 import tempfile
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from datagen.world.categories import LABEL_FLOOR, LABEL_OTHER, LABEL_WALL, semantic_index
 from datagen.world.geometry import MeshBuilder, rotation_z
+from datagen.world.houses import house_seed
 from datagen.world.scene import Door, Room, Scene, SceneObject
+from navigator.eval.episodes import SuiteConfig, load_house, make_episodes
 
 # The scan floor-count cache (datagen/world/scan_dir.py) of this test session, not the user's;
 # set before any worker process is spawned, which inherits it.
@@ -109,3 +113,12 @@ def learned_baseline_rows(tmp_path):
             eval_main(["--methods", method, "--out", str(tmp_path / "refused")])  # no export flag
 
     return check
+
+
+@pytest.fixture(scope="session")
+def house():
+    """The small world's first test house with its 3 suite episodes (300 steps), shared by the
+    navigator tests that drive a real episode (read only); a module may define its own."""
+    scene, td, gt = load_house(house_seed("test", 0), world="small")
+    suite = SuiteConfig(world="small", num_houses=1, episodes_per_house=3, max_steps=300)
+    return SimpleNamespace(scene=scene, td=td, gt=gt, suite=suite, episodes=make_episodes(suite))

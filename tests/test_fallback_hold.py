@@ -4,18 +4,14 @@ goal again; 0 (the default) re-chooses at the next prediction."""
 
 from __future__ import annotations
 
-from types import SimpleNamespace
-
 import numpy as np
 import pytest
 
 from datagen.world.camera import Pose
-from datagen.world.houses import house_seed
 from datagen.world.simulator import SimConfig, Simulator
 from navigator.agent.config import NavigatorConfig
 from navigator.agent.distance import Prediction
 from navigator.agent.navigator import Navigator
-from navigator.eval.episodes import SuiteConfig, load_house, make_episodes
 from navigator.eval.oracles import OracleDistance
 from navigator.eval.records import comparable, differences
 
@@ -32,13 +28,6 @@ class FarFirst:
         if len(self.calls) <= self.far_calls:
             return Prediction(self.partition_m, np.full_like(p.value_m, np.inf))
         return p
-
-
-@pytest.fixture(scope="module")
-def house():
-    scene, td, gt = load_house(house_seed("test", 0), world="small")
-    suite = SuiteConfig(world="small", num_houses=1, episodes_per_house=3, max_steps=300)
-    return SimpleNamespace(scene=scene, td=td, gt=gt, episodes=make_episodes(suite))
 
 
 def drive(house, spec, hold: int, steps: int, turns: int = 3):

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -14,21 +13,12 @@ import yaml
 
 from datagen.world.camera import Pose
 from datagen.world.categories import target_index
-from datagen.world.houses import house_seed
 from datagen.world.simulator import SimConfig, Simulator
 from navigator.agent.config import NavigatorConfig
 from navigator.agent.navigator import Navigator
-from navigator.eval.episodes import SuiteConfig, load_house, make_episodes
 from navigator.eval.evaluate import main
 from navigator.eval.oracles import OracleDistance
 from navigator.eval.records import comparable, differences
-
-
-@pytest.fixture(scope="module")
-def house():
-    scene, td, gt = load_house(house_seed("test", 0), world="small")
-    suite = SuiteConfig(world="small", num_houses=1, episodes_per_house=3, max_steps=300)
-    return SimpleNamespace(scene=scene, td=td, gt=gt, episodes=make_episodes(suite))
 
 
 def first_strategy_step(house, spec, far_value_m: float | None, turns: int = 2):

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -15,14 +14,13 @@ import pytest
 from datagen.spec import MOVE_FORWARD, STOP, TURN_LEFT
 from datagen.world.camera import Pose
 from datagen.world.categories import NUM_MAP_CHANNELS, TARGET_CATEGORIES
-from datagen.world.houses import house_seed
 from datagen.world.simulator import SimConfig, Simulator
 from datagen.world.topdown import GridSpec
 from navigator.agent.config import NavigatorConfig
 from navigator.agent.distance import Prediction
 from navigator.agent.navigator import Navigator
 from navigator.agent.record import MODES, TIMING_STAGES, StepRecord
-from navigator.eval.episodes import EpisodeSpec, SuiteConfig, load_house, make_episodes
+from navigator.eval.episodes import EpisodeSpec
 from navigator.eval.figures import StepFrame
 from navigator.eval.metrics import SPL, DistanceConfusion, Episode, StepTiming, Success
 from navigator.eval.oracles import OracleDistance
@@ -209,13 +207,6 @@ def test_step_timing_sums_the_stages():
 
 
 # -- the record of a real navigator ---------------------------------------------------------
-@pytest.fixture(scope="module")
-def house():
-    scene, td, gt = load_house(house_seed("test", 0), world="small")
-    suite = SuiteConfig(world="small", num_houses=1, episodes_per_house=3, max_steps=300)
-    return SimpleNamespace(scene=scene, td=td, gt=gt, suite=suite, episodes=make_episodes(suite))
-
-
 def gt_sim(house) -> Simulator:
     return Simulator(house.scene, house.td, SimConfig(semantic_mode="gt"), rng=np.random.default_rng(0))
 

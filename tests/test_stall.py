@@ -3,19 +3,15 @@
 
 from __future__ import annotations
 
-from types import SimpleNamespace
-
 import numpy as np
 import pytest
 
 from datagen.explore.exploration import CLOCKWISE_CORNERS, ExplorationObs, RandomExp
 from datagen.world.camera import Pose
-from datagen.world.houses import house_seed
 from datagen.world.simulator import SimConfig, Simulator
 from navigator.agent.config import NavigatorConfig
 from navigator.agent.navigator import Navigator
 from navigator.agent.stall import StallConfig, StallMonitor
-from navigator.eval.episodes import SuiteConfig, load_house, make_episodes
 from navigator.eval.oracles import OracleDistance
 
 CELL_M = 0.05
@@ -97,13 +93,6 @@ def test_random_exp_switch_corner_goes_clockwise():
 
 
 # -- in the navigator ------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def house():
-    scene, td, gt = load_house(house_seed("test", 0), world="small")
-    suite = SuiteConfig(world="small", num_houses=1, episodes_per_house=3, max_steps=300)
-    return SimpleNamespace(scene=scene, td=td, gt=gt, episodes=make_episodes(suite))
-
-
 def drive(house, spec, config: NavigatorConfig, steps: int):
     """Modes, actions and the RandomExp corner switches of `steps` steps of the Oracle's
     strategy code with `config` (no STOP before `steps` unless the goal is reached)."""
