@@ -3,7 +3,10 @@ the per-module times of table IV, with the network predicting every `predict_eve
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import torch
+import yaml
 
 from datagen.world.bins import DEFAULT_PARTITION_M
 from model.export import ExportConfig, save_export
@@ -28,3 +31,8 @@ def test_bench_times_the_modules_and_passes_the_prediction_interval(tmp_path, mo
     assert {"semantic mapping", "distance prediction", "goal selection", "planning", "total", "simulator + evaluator"} <= set(ms)
     parts = sum(v for k, v in ms.items() if k not in ("total", "simulator + evaluator"))
     assert all(v >= 0 for v in ms.values()) and abs(ms["total"] - parts) <= 0.05 * ms["total"] + 0.1
+
+
+def test_the_default_interval_is_the_mp3d_suites():
+    suite = yaml.safe_load((Path(__file__).parents[1] / "navigator/configs/mp3d.yaml").read_text())
+    assert bench_nav.PREDICT_EVERY_STEPS == suite["predict_every"]

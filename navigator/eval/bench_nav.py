@@ -24,8 +24,10 @@ from navigator.eval.evaluate import timing_ms
 from navigator.eval.report import timing_markdown
 from navigator.eval.runner import EvalConfig, run_house
 
+PREDICT_EVERY_STEPS = 4  # the mp3d suites' prediction interval (navigator/configs/mp3d.yaml)
 
-def bench(export: str, houses: int, threads: int, max_steps: int, world: str = DEFAULT_WORLD, predict_every: int = 4) -> dict:
+
+def bench(export: str, houses: int, threads: int, max_steps: int, world: str = DEFAULT_WORLD, predict_every: int = PREDICT_EVERY_STEPS) -> dict:
     torch.set_num_threads(threads)
     suite = SuiteConfig(world=world, num_houses=houses, episodes_per_house=1, max_steps=max_steps)
     nav = replace(NavigatorConfig(), predict_every_steps=predict_every)
@@ -46,7 +48,8 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     ap.add_argument("--houses", type=int, default=2, help="test houses, one episode each")
     ap.add_argument("--max-steps", type=int, default=200, help="the step budget of an episode (actions)")
     ap.add_argument("--threads", type=int, nargs="+", default=[2, 1], help="torch thread counts, one measurement each")
-    ap.add_argument("--predict-every", type=int, default=4, help="steps between two predictions of the network (the mp3d suites': 4)")
+    ap.add_argument("--predict-every", type=int, default=PREDICT_EVERY_STEPS,
+                    help=f"steps between two predictions of the network (the mp3d suites': {PREDICT_EVERY_STEPS})")
     ap.add_argument("--out", type=str, default="data/bench/nav", help="folder of results.json and config.yaml")
     a = ap.parse_args(argv)
     out = {}
