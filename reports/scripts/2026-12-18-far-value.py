@@ -8,30 +8,27 @@ difference, 5,000 resamples, seed 0).
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
+
+from navigator.eval.records import read_records
+from navigator.eval.report import paired_bootstrap_diff
 
 BUCKETS_M = ((0.0, 10.0), (10.0, 15.0), (15.0, float("inf")))
 
 
 def records(spec: str) -> tuple[str, dict[int, dict]]:
     run, method = spec.rsplit(":", 1)
-    out = {}
-    for line in (Path(run) / "records.jsonl").read_text().splitlines():
-        j = json.loads(line) if line.strip() else {}
-        if j.get("kind") == "episode" and j["record"]["method"] == method:
-            out[j["record"]["episode_id"]] = j["record"]
+    out = {r.record["episode_id"]: r.record for r in read_records(Path(run) / "records.jsonl").results if r.record["method"] == method}
     if not out:
         raise SystemExit(f"{run}/records.jsonl: no episode of method {method!r}")
     return f"{Path(run).name}:{method}", out
 
 
-def interval(d: np.ndarray, rng: np.random.Generator) -> str:
-    idx = rng.integers(0, len(d), size=(5000, len(d)))
-    lo, hi = np.percentile(d[idx].mean(axis=1), [2.5, 97.5])
-    return f"{d.mean():+.3f} [{lo:+.3f}, {hi:+.3f}]"
+def interval(a: list[float], b: list[float], rng: np.random.Generator) -> str:
+    mean, lo, hi = paired_bootstrap_diff(a, b, rng, n_boot=5000)
+    return f"{mean:+.3f} [{lo:+.3f}, {hi:+.3f}]"
 
 
 def main() -> None:
@@ -56,12 +53,11 @@ def main() -> None:
     print()
     for name, r in rows:
         rng = np.random.default_rng(0)
-        ds = np.array([float(r[i]["success"]) - float(ref[i]["success"]) for i in ids])
-        dp = np.array([r[i]["spl"] - ref[i]["spl"] for i in ids])
         long_ = [i for i in ids if ref[i]["geodesic_m"] >= BUCKETS_M[-1][0]]
-        dl = np.array([float(r[i]["success"]) - float(ref[i]["success"]) for i in long_])
-        print(f"{name} - {ref_name}: success {interval(ds, rng)}, SPL {interval(dp, rng)}; "
-              f"success at l >= {BUCKETS_M[-1][0]:g} m ({len(long_)}) {interval(dl, rng) if len(dl) else '-'}")
+        success = interval([float(r[i]["success"]) for i in ids], [float(ref[i]["success"]) for i in ids], rng)
+        spl = interval([r[i]["spl"] for i in ids], [ref[i]["spl"] for i in ids], rng)
+        far = interval([float(r[i]["success"]) for i in long_], [float(ref[i]["success"]) for i in long_], rng) if long_ else "-"
+        print(f"{name} - {ref_name}: success {success}, SPL {spl}; success at l >= {BUCKETS_M[-1][0]:g} m ({len(long_)}) {far}")
 
 
 if __name__ == "__main__":
