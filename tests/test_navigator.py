@@ -179,6 +179,28 @@ def test_none_when_every_candidate_is_far_or_there_is_none():
     assert select_goal("cf", value, far, cand, reach) is not None
 
 
+def test_far_cells_never_chosen_inside_a_tie_for_pp_or_as_the_kept_goal():
+    value, far, cand, reach = arrays()
+    # N: a near reading, value 2.0, reach 6; F: far, value 2.2 (within the tie), reach 1
+    n, f = (0, 0), (4, 4)
+    for rc, v, d in ((n, 2.0, 6.0), (f, 2.2, 1.0)):
+        value[rc], reach[rc], cand[rc] = v, d, True
+    assert select_goal("cf", value, far, cand, reach, tie_m=0.5).rc == f  # F is not far yet
+    far[f] = True
+    for s in ("cf", "def"):
+        assert select_goal(s, value, far, cand, reach, tie_m=0.5, agent_rc=(2.5, 2.5)).rc == n
+    # PP: F's reach + value (3.2) beats N's (8.0), but F is far
+    assert select_goal("pp", value, far, cand, reach).rc == n
+    # a far previous goal is not kept, whatever the margin
+    got = select_goal("cf", value, far, cand, reach, previous_rc=f, keep_margin_m=10.0)
+    assert got.rc == n and got.score_m == pytest.approx(2.0)
+    # DEF inside the sector: only the non-far cells there
+    agent = (2.5, 2.5)
+    kw = {"agent_rc": agent, "heading_deg": 45.0, "sector_deg": 90.0, "door_prob": 1.0}
+    got = select_goal("def", value, far, cand, reach, **kw)  # F is the only sector cell, and far
+    assert got.rc == n and not got.restricted_to_doors
+
+
 def test_unreachable_cells_never_chosen():
     value, far, cand, reach = arrays()
     cand[:] = True

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+from dataclasses import replace
 
 import pytest
 import torch
@@ -15,6 +16,7 @@ import torch
 from model.export import ExportConfig, save_export
 from model.network import DistanceUNet, UNetConfig
 from navigator import cli
+from navigator.agent.config import NavigatorConfig
 from navigator.eval.episodes import SuiteConfig
 from navigator.eval.evaluate import evaluate
 from navigator.eval.runner import EvalConfig
@@ -29,9 +31,10 @@ def export(folder, seed: int):
     return str(save_export(net.eval(), folder, ExportConfig(network=net.config, partition_m=(1.0, 2.0, 4.0, 8.0, math.inf))))
 
 
-def run(root, name: str, methods, semantics=("detector",), suite=SUITE, exp=None):
+def run(root, name: str, methods, semantics=("detector",), suite=SUITE, exp=None, predict_every=1):
     cfg = EvalConfig(export=exp or str(root / "export"), out=str(root / name), suite=suite, methods=tuple(methods),
-                     semantics=tuple(semantics), figures=0, workers=1)
+                     semantics=tuple(semantics), figures=0, workers=1,
+                     navigator=replace(NavigatorConfig(), predict_every_steps=predict_every))
     evaluate(cfg, progress=False)
     return root / name
 
@@ -101,6 +104,48 @@ def test_runs_of_other_episodes_or_settings_are_refused(runs, tmp_path):
     with pytest.raises(TableError, match="max_steps"):
         table([a, fewer_steps], tmp_path / "t")
     assert not (tmp_path / "t").exists()
+
+
+def test_baseline_runs_join_at_any_prediction_interval_the_distance_rows_must_agree(runs, tmp_path):
+    root, (a, b, c), _ = runs  # made at a prediction every step
+    base3 = run(root, "base_pe3", ("RandomExp",), semantics=("gt_map",), predict_every=3)
+    # RandomExp reads no distance: its records are the same at any interval
+    rec = {key(r): (r["success"], r["spl"], r["steps"]) for r in json.loads((base3 / "results.json").read_text())["records"]}
+    assert rec == {key(r): (r["success"], r["spl"], r["steps"]) for r in json.loads((c / "results.json").read_text())["records"]}
+    # so a baselines-only run joins runs of distance rows made at another interval, first or not
+    ours3 = run(root, "ours_pe3", ("Oracle",), predict_every=3)
+    for order in ([base3, ours3], [ours3, base3]):
+        assert set(table(order, tmp_path / "ok", overwrite=True)["summary"]["methods"]) == {"Oracle", "RandomExp-GT"}
+    md = (tmp_path / "ok" / "report.md").read_text()
+    assert "the rows with a distance source: prediction every 3 step(s)" in md
+    # and so does a baselines-only run at another interval beside a distance run at the first
+    assert "RandomExp-GT" in table([b, base3], tmp_path / "ok2")["summary"]["methods"]
+    # two runs of distance rows at other intervals are refused, naming the setting, whatever stands first
+    for order in ([a, ours3], [base3, a, ours3], [c, ours3, a]):
+        with pytest.raises(TableError, match="predict_every_steps"):
+            table(order, tmp_path / "t")
+    assert not (tmp_path / "t").exists()
+
+
+def test_some_methods_of_a_run_join_a_new_run_of_its_other_rows(runs, tmp_path):
+    root, (a, _, _), _ = runs  # a: RandomExp and Ours-CF, a prediction every step
+    cf3 = run(root, "cf_pe3", ("Ours-CF",), predict_every=3)
+    with pytest.raises(TableError):  # the whole run: Ours-CF twice, at two intervals
+        table([a, cf3], tmp_path / "t")
+    res = table([f"{a}:RandomExp", cf3], tmp_path / "t")
+    assert res["summary"]["methods"] == ["RandomExp", "Ours-CF"]
+    old = {key(r): r for r in json.loads((a / "results.json").read_text())["records"]}
+    new = {key(r): r for r in json.loads((cf3 / "results.json").read_text())["records"]}
+    assert len(res["records"]) == 2 * 2
+    for r in res["records"]:  # each row's records are its own run's
+        src = (old if r["method"] == "RandomExp" else new)[key(r)]
+        assert (r["success"], r["spl"], r["steps"]) == (src["success"], src["spl"], src["steps"])
+    md = (tmp_path / "t" / "report.md").read_text()
+    assert f"`{a}`: RandomExp (no learned model)" in md and "prediction every 3 step(s)" in md
+    # a method the run did not score is named
+    with pytest.raises(TableError, match="not \\['Oracle'\\]"):
+        table([f"{a}:Oracle", cf3], tmp_path / "t2")
+    assert not (tmp_path / "t2").exists()
 
 
 def test_ours_rows_of_other_weights_are_refused(runs, tmp_path):

@@ -35,7 +35,7 @@ class NavigatorConfig:
     # the smoothing; the Oracle's true one) is at least far_value_m: a "nearer" reading then
     # sets a mid-term goal only when it is near enough to be worth a detour (issue 20: on
     # long mp3d episodes the weak [4, 8) m readings made Ours-CF explore like FrontierExp).
-    # Such cells are then no candidates at all, not even inside goal_tie_m of the best one.
+    # Far cells are no candidates at all (select_goal), not even inside goal_tie_m of the best.
     # None: the bin rule alone.
     far_value_m: float | None = None
     # Once every candidate reads far (the random fallback), keep to the fallback for this

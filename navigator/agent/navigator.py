@@ -471,8 +471,6 @@ class Navigator(SemExpDriving):
             cand &= ~self.done[sl]
         # a goal already inside the stop radius would be "reached" at once
         cand &= reach > near
-        if cfg.far_value_m is not None:  # far by value: no candidate, not even inside a tie (goal_tie_m)
-            cand &= ~self._far[sl]
         strategy = "cf" if cfg.strategy == "oracle" else cfg.strategy
         prev = None if self.goal_rc is None else (self.goal_rc[0] - r0, self.goal_rc[1] - c0)
         if prev is not None and not (0 <= prev[0] < cand.shape[0] and 0 <= prev[1] < cand.shape[1]):

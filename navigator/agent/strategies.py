@@ -12,8 +12,9 @@ map cell of their (0, 0), and `agent_rc` stays in map cells.
 - DEF, door exploring first: CF restricted to B_d, the candidates inside the sector of
   `sector_deg` ahead of the agent, when the door probability is >= the threshold and B_d
   is not empty; CF otherwise
-- every strategy returns None when there is no candidate or every candidate is far: the
-  caller then explores randomly
+- far cells are never chosen (not inside a tie, not for PP's small reach, not as the kept
+  previous goal); every strategy returns None when there is no candidate or every
+  candidate is far: the caller then explores randomly
 
 Hysteresis: a previous goal that is still a candidate is kept while its score is within
 `keep_margin_m` of the best one, so that the agent does not swing between two almost equal
@@ -88,6 +89,9 @@ def select_goal(
     cand = candidates & np.isfinite(reach_m) & np.isfinite(value_m)
     if not cand.any() or far[cand].all():
         return None
+    # far cells are skipped: no goal, not even inside tie_m of the best one, nor as PP's
+    # cheap near cell, nor as the kept previous goal
+    cand = cand & ~far
     restricted = False
     if strategy == "def" and door_prob >= door_threshold:
         if agent_rc is None:

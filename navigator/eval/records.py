@@ -182,10 +182,27 @@ def differences(old: Mapping[str, Any], new: Mapping[str, Any], ignore: tuple[st
     return out[:limit] + ([f"... and {len(out) - limit} more"] if len(out) > limit else [])
 
 
+# the navigator settings that only rows with a distance source read (Navigator._predict,
+# runner._model): the Ours-* rows, the Oracle, SSCExp and the ablation rows
+DISTANCE_SETTINGS = ("predict_every_steps", "bin_value", "value_smoothing_m")
+
+
+def reads_distance(method: str) -> bool:
+    """Whether a table II row (a label of --methods) navigates on a distance source."""
+    return method.startswith(("Ours", "Oracle", "SSCExp"))
+
+
+def run_reads_distance(identity: Mapping[str, Any]) -> bool:
+    """Whether any row of a run (its methods, or an ablation export) reads a distance."""
+    s = identity.get("settings", {})
+    return bool(s.get("ablation")) or any(reads_distance(str(m)) for m in s.get("methods", ()))
+
+
 def comparable(identity: Mapping[str, Any], for_merge: bool = False) -> dict:
     """An identity as two runs are compared: the export's path only where an Ours-* row
-    uses it; for a merge, without the house range, the episode list and the figures (which
-    do not change results), the exports by content (not path) and with the rows' labels."""
+    uses it; the settings of DISTANCE_SETTINGS only where a row reads a distance; for a
+    merge, without the house range, the episode list and the figures (which do not change
+    results), the exports by content (not path) and with the rows' labels."""
     full = identity.get("settings", {})
     ours = any(str(m).startswith("Ours") for m in full.get("methods", ()))
     s = {k: v for k, v in full.items() if ours or k != "export"}
@@ -195,6 +212,10 @@ def comparable(identity: Mapping[str, Any], for_merge: bool = False) -> dict:
         # SemExp's goal interval (issue 23) without SemExp rows, far_min_prob or far_value_m unset, no
         # fallback hold
         drop = {"semexp_every_steps"} if "SemExp" not in full.get("methods", ()) else set()
+        # a run whose rows read no distance (RandomExp, FrontierExp, SemExp) gives the same
+        # records at any prediction interval, distance-from-bins rule or value smoothing
+        if not run_reads_distance(identity):
+            drop |= set(DISTANCE_SETTINGS)
         drop |= {"far_min_prob"} if nav.get("far_min_prob") is None else set()
         drop |= {"far_value_m"} if nav.get("far_value_m") is None else set()
         drop |= {"fallback_hold_steps"} if not nav.get("fallback_hold_steps") else set()
