@@ -4,10 +4,13 @@
 # episodes: median l 9.00 m, p90 17.29 m, 9.0 % of goals mapped after the look-around
 # (`distnav stats --world mp3d --split test --houses 100 --episodes 300`,
 # reports/2026-12-17-mp3d-data-and-speed.md).
-# The network predicts every 4 steps: on 40 validation episodes (20 mp3d val houses x 2)
-# Ours-CF's SPL was the same as with a prediction every step (-0.005 [-0.057, +0.048], paired),
-# success -0.025 [-0.075, 0], at 2.2x less time per episode
-# (reports/2026-12-17-mp3d-model-and-suite.md).
+# The network predicts every 8 steps: on the 120 mp3d validation episodes Ours-CF's SPL was
+# the same as with a prediction every 4 (+0.001 [-0.025, +0.025], paired) at 27 % less time
+# per episode (reports/2026-12-18-far-value.md), and every 4 had cost nothing against every
+# step on 40 of them (reports/2026-12-17-mp3d-model-and-suite.md); Ours-DEF's validation at 8
+# is not below 4 (+0.011 SPL). The detector rows of
+# table II are made at 8, the -GT rows still at 4
+# (reports/2026-12-18-far-cells-and-prediction-interval.md).
 #   distnav eval --config navigator/configs/mp3d.yaml [--export data/exports/mp3d]
 out: data/eval/mp3d
 export: data/exports/mp3d
@@ -17,4 +20,4 @@ first_house: 0
 houses: 100
 episodes_per_house: 3
 figures: 2
-predict_every: 4
+predict_every: 8

@@ -10,3 +10,4 @@ houses: 60
 episodes_per_house: 2
 methods: [RandomExp, FrontierExp, Ours-CF, Oracle]
 figures: 0
+predict_every: 8  # as navigator/configs/mp3d.yaml

@@ -24,7 +24,7 @@ from navigator.eval.evaluate import timing_ms
 from navigator.eval.report import timing_markdown
 from navigator.eval.runner import EvalConfig, run_house
 
-PREDICT_EVERY_STEPS = 4  # the mp3d suites' prediction interval (navigator/configs/mp3d.yaml)
+PREDICT_EVERY_STEPS = 8  # the mp3d suites' prediction interval (navigator/configs/mp3d.yaml)
 
 
 def bench(export: str, houses: int, threads: int, max_steps: int, world: str = DEFAULT_WORLD, predict_every: int = PREDICT_EVERY_STEPS) -> dict:

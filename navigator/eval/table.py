@@ -125,17 +125,17 @@ def row_order(labels: set[str]) -> list[str]:
 
 def select_methods(run: RunRecords, methods: list[str], spec: str) -> RunRecords:
     """The run as if it had scored only `methods` (of its --methods, each with all of the
-    run's semantics): its identity, settings and records restricted to them."""
+    run's semantics; no ablation rows): its identity, settings and records restricted to them."""
     have = list(run.cfg.methods)
     unknown = [m for m in methods if m not in have]
     if unknown or not methods:
         raise TableError(f"{spec}: the run {run.folder} scored the methods {have}, not {unknown or methods}")
-    keep = tuple(m for m in have if m in methods)
-    settings = {**run.log.identity.get("settings", {}), "methods": list(keep)}
+    cfg = replace(run.cfg, methods=tuple(m for m in have if m in methods), ablation=())
+    settings = {**run.log.identity.get("settings", {}), "methods": list(cfg.methods), "ablation": []}
     identity = {**run.log.identity, "settings": settings}
-    rows = {j[0] for j in jobs(replace(run.cfg, methods=keep))}
+    rows = {j[0] for j in jobs(cfg)}
     log = replace(run.log, identity=identity, results=[r for r in run.log.results if r.record["method"] in rows])
-    return replace(run, log=log, cfg=replace(run.cfg, methods=keep))
+    return replace(run, log=log, cfg=cfg)
 
 
 def load_spec(spec: str | Path) -> RunRecords:
