@@ -19,7 +19,7 @@ from navigator import cli
 from navigator.agent.config import NavigatorConfig
 from navigator.eval.episodes import SuiteConfig
 from navigator.eval.evaluate import evaluate
-from navigator.eval.runner import EvalConfig
+from navigator.eval.runner import METHODS, EvalConfig
 from navigator.eval.table import TableError, row_order, table
 
 SUITE = SuiteConfig(world="small", split="val", first_house=2, num_houses=1, episodes_per_house=2, max_steps=14)
@@ -107,6 +107,9 @@ def test_runs_of_other_episodes_or_settings_are_refused(runs, tmp_path):
 
 
 def test_baseline_runs_join_at_any_prediction_interval_the_distance_rows_must_agree(runs, tmp_path):
+    from navigator.eval.records import reads_distance
+
+    assert [m for m in METHODS if reads_distance(m)] == ["Ours-PP", "Ours-CF", "Ours-DEF", "Oracle", "Ours-DEF-oracle", "SSCExp"]
     root, (a, b, c), _ = runs  # made at a prediction every step
     base3 = run(root, "base_pe3", ("RandomExp",), semantics=("gt_map",), predict_every=3)
     # RandomExp reads no distance: its records are the same at any interval

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from navigator.eval.episodes import EpisodeSpec, recorded_suite
-from navigator.eval.runner import EpisodeResult, EvalConfig, jobs
+from navigator.eval.runner import METHODS, EpisodeResult, EvalConfig, jobs
 
 RECORDS_FILE = "records.jsonl"
 FORMAT, VERSION = "distnav-eval-records", 1
@@ -188,8 +188,9 @@ DISTANCE_SETTINGS = ("predict_every_steps", "bin_value", "value_smoothing_m")
 
 
 def reads_distance(method: str) -> bool:
-    """Whether a table II row (a label of --methods) navigates on a distance source."""
-    return method.startswith(("Ours", "Oracle", "SSCExp"))
+    """Whether a method of --methods navigates on a distance source: its strategy chooses
+    goals on distances (PP, CF, DEF, the Oracle's CF; SSCExp is CF on the completion's)."""
+    return METHODS.get(method) in ("pp", "cf", "def", "oracle")
 
 
 def run_reads_distance(identity: Mapping[str, Any]) -> bool:
