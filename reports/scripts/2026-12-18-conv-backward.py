@@ -1,46 +1,35 @@
-"""Issue 20 point 5, session 23: forward, data gradient and weight gradient of the UNet's
-3 x 3 convolutions on the CPU, NCHW against channels_last (batch 8, 2 threads, fp32; the
-best of 3 after a warm-up, ms).
-
-    python reports/scripts/2026-12-18-conv-backward.py
-"""
-
-from __future__ import annotations
+"""One convolution's forward and backward ms (batch 8, 2 threads), channels_last and NCHW, with and
+without the input's gradient, then without oneDNN (reports/2026-12-18-cpu-precision.md section 3)."""
 
 import time
 
 import torch
 
-
-def best_ms(f, n: int = 3) -> float:
-    f()
-    times = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t0)
-    return 1000.0 * min(times)
+torch.set_num_threads(2)
 
 
-def main() -> None:
-    torch.set_num_threads(2)
-    g = torch.Generator().manual_seed(0)
-    print("| conv (in -> out, side) | layout | forward | data gradient | weight gradient |")
-    print("|---|---|---|---|---|")
-    for cin, cout, side in ((48, 16, 240), (96, 32, 120), (16, 16, 240), (16, 48, 240)):
-        for channels_last in (False, True):
-            x = torch.randn(8, cin, side, side, generator=g)
-            w = torch.randn(cout, cin, 3, 3, generator=g)
-            go = torch.randn(8, cout, side, side, generator=g)
-            if channels_last:
-                x, w, go = (t.contiguous(memory_format=torch.channels_last) for t in (x, w, go))
-            args = (go, x, w, None, [1, 1], [1, 1], [1, 1], False, [0, 0], 1)
-            fwd = best_ms(lambda x=x, w=w: torch.nn.functional.conv2d(x, w, padding=1))
-            bd = best_ms(lambda args=args: torch.ops.aten.convolution_backward(*args, [True, False, False]))
-            bw = best_ms(lambda args=args: torch.ops.aten.convolution_backward(*args, [False, True, False]))
-            layout = "channels_last" if channels_last else "NCHW"
-            print(f"| {cin} -> {cout}, {side} | {layout} | {fwd:.0f} | {bd:.0f} | {bw:.0f} |")
+def timed(cin: int, cout: int, hw: int, channels_last: bool = True, input_grad: bool = True, reps: int = 3) -> tuple[float, float]:
+    fmt = torch.channels_last if channels_last else torch.contiguous_format
+    conv = torch.nn.Conv2d(cin, cout, 3, 1, 1, bias=False).to(memory_format=fmt)
+    x = torch.randn(8, cin, hw, hw).contiguous(memory_format=fmt).requires_grad_(input_grad)
+    g = torch.randn(8, cout, hw, hw).contiguous(memory_format=fmt)
+    conv(x).backward(g)
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        conv(x)
+    fwd = (time.perf_counter() - t0) / reps
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        conv(x).backward(g)
+    bwd = (time.perf_counter() - t0) / reps - fwd
+    return round(1000 * fwd, 1), round(1000 * bwd, 1)
 
 
-if __name__ == "__main__":
-    main()
+SHAPES = ((48, 16, 240), (16, 16, 240), (96, 32, 120), (32, 32, 120), (32, 16, 240), (64, 16, 240))
+for cin, cout, hw in SHAPES:
+    print(cin, cout, hw, "CL", timed(cin, cout, hw), "NCHW", timed(cin, cout, hw, False), "CL no input grad",
+          timed(cin, cout, hw, input_grad=False), flush=True)
+print("without oneDNN")
+with torch.backends.mkldnn.flags(enabled=False):
+    for cin, cout, hw in SHAPES[:3]:
+        print(cin, cout, hw, "CL", timed(cin, cout, hw), "NCHW", timed(cin, cout, hw, False), flush=True)
