@@ -74,6 +74,11 @@ def models_of(run: RunRecords) -> dict[str, tuple[str, dict]]:
     return out
 
 
+def distance_reader(runs: list[RunRecords]) -> RunRecords | None:
+    """The first run with rows that read a distance: the distance settings' reference."""
+    return next((r for r in runs if run_reads_distance(r.log.identity)), None)
+
+
 def check_joinable(runs: list[RunRecords]) -> None:
     """Raise TableError unless the runs share episodes and settings, and no row or model differs."""
     if not runs:
@@ -82,7 +87,7 @@ def check_joinable(runs: list[RunRecords]) -> None:
     ref = comparable(first.log.identity, for_merge=True)
     ref_episodes = [e.to_json() for e in first.episodes]
     # the distance rows' settings are compared among the runs that have such rows
-    reader = next((r for r in runs if run_reads_distance(r.log.identity)), None)
+    reader = distance_reader(runs)
     reader_ref = None if reader is None else comparable(reader.log.identity, for_merge=True)
     owner: dict[str, Path] = {}
     models: dict[str, tuple[Path, str, dict]] = {}
@@ -176,9 +181,9 @@ def table(run_dirs: list[str | Path], out: str | Path, overwrite: bool = False) 
              f"- {len(first.episodes)} episodes in {where_line(first.cfg, first.episodes)}, the same for every row; "
              f"at most {first.cfg.suite.max_steps} steps",
              "- rows from the runs below (each run's own report has table I and the timing):"]
-    readers = [r for r in runs if run_reads_distance(r.log.identity)]
-    if readers:
-        nav = readers[0].cfg.navigator
+    reader = distance_reader(runs)
+    if reader is not None:
+        nav = reader.cfg.navigator
         lines.insert(2, f"- the rows with a distance source: prediction every {nav.predict_every_steps} step(s), "
                         f"distance from bins: {nav.bin_value}, value smoothing {nav.value_smoothing_m} m")
     for r in runs:
