@@ -16,6 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from navigator.eval.records import read_records  # noqa: E402
+from navigator.eval.report import bootstrap_ci  # noqa: E402
 
 BUCKETS_M = ((0.0, 10.0), (10.0, 15.0), (15.0, float("inf")))
 
@@ -27,11 +28,6 @@ def row(spec: str) -> tuple[str, dict[int, dict]]:
     if not recs:
         raise SystemExit(f"{run}/records.jsonl: no episode of method {method!r}")
     return label or f"{Path(run).name}:{method}", recs
-
-
-def interval(x: np.ndarray, rng: np.random.Generator, n_boot: int = 2000) -> tuple[float, float, float]:
-    means = x[rng.integers(0, len(x), size=(n_boot, len(x)))].mean(axis=1)
-    return float(x.mean()), float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
 
 
 def main() -> None:
@@ -50,7 +46,7 @@ def main() -> None:
         means, errs, counts = [], [[], []], []
         for lo, hi in BUCKETS_M:
             ids = [k for k in common if lo <= ref[k]["geodesic_m"] < hi]
-            m, low, high = interval(np.array([float(recs[k]["success"]) for k in ids]), rng)
+            m, low, high = bootstrap_ci([float(recs[k]["success"]) for k in ids], rng)
             means.append(m)
             errs[0].append(m - low)
             errs[1].append(high - m)
