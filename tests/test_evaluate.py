@@ -324,6 +324,29 @@ def test_main_rejects_a_bad_stall_setting(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+def test_min_start_margin_flag_makes_a_suite_of_long_episodes(tmp_path, capsys):
+    """`--min-start-margin-m 4`: every start is >= 4 m (geodesic, the ground truth's) outside
+    the success region, so l >= 4 m; the suite records the margin; a negative one is refused."""
+    out = tmp_path / "long"
+    main(["--world", "small", "--out", str(out), "--houses", "2", "--episodes-per-house", "3", "--methods", "RandomExp",
+          "--semantics", "gt_map", "--max-steps", "3", "--workers", "1", "--figures", "0", "--min-start-margin-m", "4"])
+    suite, eps = load_episodes(out / "episodes.json")
+    assert suite.min_start_margin_m == 4.0 and len(eps) == 6
+    short = make_episodes(replace(suite, min_start_margin_m=1.0))
+    assert min(e.geodesic_m for e in short) < 4.0  # the default suite of these houses has shorter ones
+    for e in eps:
+        scene, td, gt = load_house(e.house_seed, world="small")
+        near = findable_distance_maps(suite, scene, td, gt)
+        r, c = td.grid.cell_index(np.array(e.start[:2]))
+        assert near[target_index(e.goal), r, c] >= suite.success_distance_m + 4.0
+        assert e.geodesic_m >= 4.0
+    with pytest.raises(SystemExit) as err:
+        main(["--world", "small", "--out", str(tmp_path / "bad"), "--houses", "1", "--methods", "RandomExp",
+              "--min-start-margin-m", "-1"])
+    assert err.value.code != 0 and "min_start_margin_m" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
+
+
 def test_unknown_figure_episode_is_refused_before_any_run(tiny_export_eval, tmp_path):
     cfg = replace(eval_config(tiny_export_eval, tmp_path / "figs", 1), figure_episodes=(99,))
     with pytest.raises(ValueError, match=r"figure episodes \[99\]"):

@@ -44,6 +44,14 @@ class NavigatorConfig:
     # on long mp3d episodes Ours-CF switched between the two every few steps). A goal seen
     # meanwhile still ends it (the target comes first). 0: no hold (DESIGN.md read literally).
     fallback_hold_steps: int = 0
+    # Keep each cell's latest prediction after the local window has moved off it, instead
+    # of forgetting every cell outside the last prediction's window: a cell's distance to
+    # the goal is the cell's, wherever the agent stands, so the frontier behind the agent
+    # stays a candidate with the value it was last read at (issue 20: in an mp3d house of
+    # 23 m the 12 m window holds only part of the frontier; on the small world, whose
+    # houses it nearly covers, this was level, reports/2026-12-13-stall-fallback.md).
+    # False: only the last window's cells have values (DESIGN.md read literally).
+    keep_predictions: bool = False
     # The goal's predicted distance smoothed with a Gaussian of this sigma before the
     # argmin (navigator.agent.distance.smooth_value), so that a region of low values wins over
     # one cell's; 0: none (the strategies of DESIGN.md read literally). 0.5 m was chosen
@@ -129,6 +137,8 @@ class NavigatorConfig:
             raise ValueError("predict_every_steps, semexp_every_steps, min_target_cells and target_min_votes must be >= 1")
         if not 0 <= self.value_smoothing_m < math.inf:
             raise ValueError(f"value_smoothing_m must be >= 0 and finite, got {self.value_smoothing_m}")
+        if not isinstance(self.keep_predictions, bool):
+            raise ValueError(f"keep_predictions must be True or False, got {self.keep_predictions!r}")
         if not isinstance(self.fallback_hold_steps, int) or self.fallback_hold_steps < 0:
             raise ValueError(f"fallback_hold_steps must be an integer >= 0, got {self.fallback_hold_steps!r}")
         if self.look_around_turns < 0:

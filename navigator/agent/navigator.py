@@ -251,7 +251,7 @@ class Navigator(SemExpDriving):
         self._prediction_due = False
         self.prediction_step = self.step
         n = self.mapper.config.local_size_cells
-        if self.prediction is not None:  # only the last prediction's window holds values: clear it
+        if self.prediction is not None and not self.config.keep_predictions:  # only the last window holds values
             p0, q0 = self.prediction_origin_rc
             self._value[p0 : p0 + n, q0 : q0 + n] = np.inf
             self._far[p0 : p0 + n, q0 : q0 + n] = True

@@ -281,6 +281,9 @@ def parser(prog: str | None = None):
                          "its floors are the houses instead of the world's (--world, --split unused)")
     ap.add_argument("--episodes-per-house", type=int, default=SuiteConfig.episodes_per_house, help="episodes per house (goal, start pose)")
     ap.add_argument("--max-steps", type=int, default=SuiteConfig.max_steps, help="the step budget of an episode (actions)")
+    ap.add_argument("--min-start-margin-m", type=float, default=SuiteConfig.min_start_margin_m,
+                    help="an episode starts at least this far (geodesic, m) outside its goal's success region, so its l is at "
+                         "least this: 1 (Habitat's rule) in the suites; e.g. 15 for a suite of long episodes only")
     ap.add_argument("--seed", type=int, default=SuiteConfig.seed, help="seed of the episode draw (goals, start poses)")
     ap.add_argument("--workers", type=int, default=EvalConfig.workers, help="worker processes (one torch thread each); results do not depend on it")
     ap.add_argument("--backend", default="local", choices=["local", "ray"], help="local processes or a Ray cluster (one task per house)")
@@ -312,6 +315,9 @@ def parser(prog: str | None = None):
     ap.add_argument("--fallback-hold-steps", type=int, default=nav.fallback_hold_steps,
                     help="once every candidate reads far, keep to the random fallback this many steps before a prediction may "
                          "set a goal again; 0: no hold")
+    ap.add_argument("--keep-predictions", action="store_true",
+                    help="keep each cell's latest prediction after the local window has moved off it (the frontier behind "
+                         "the agent stays a candidate); default: only the last prediction's window has values")
     ap.add_argument("--stall-window-steps", type=int, default=stall.window_steps,
                     help="the stall fallback (--stall-fallback) for --stall-fallback-steps when the explored area grew "
                          f"< {stall.min_gain_m2:g} m^2 over this many strategy steps (navigator/agent/stall.py); 0: never")
@@ -335,10 +341,12 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     a = ap.parse_args(argv)
     try:
         suite = SuiteConfig(world=a.world, split=a.split, first_house=a.first_house, num_houses=a.houses, episodes_per_house=a.episodes_per_house,
-                            max_steps=a.max_steps, seed=a.seed, scenes_dir=a.scenes_dir)
+                            max_steps=a.max_steps, seed=a.seed, scenes_dir=a.scenes_dir,
+                            min_start_margin_m=a.min_start_margin_m)
         nav = NavigatorConfig()
         nav = replace(nav, bin_value=a.bin_value, predict_every_steps=a.predict_every, value_smoothing_m=a.value_smoothing_m,
                       far_min_prob=a.far_min_prob, far_value_m=a.far_value_m, goal_tie_m=a.goal_tie_m, goal_done_radius_m=a.goal_done_radius_m, fallback_hold_steps=a.fallback_hold_steps,
+                      keep_predictions=a.keep_predictions,
                       stall=replace(nav.stall, window_steps=a.stall_window_steps, fallback_steps=a.stall_fallback_steps,
                                     fallback=a.stall_fallback))
         for f in [a.export, *a.ablation]:

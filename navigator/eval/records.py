@@ -184,7 +184,7 @@ def differences(old: Mapping[str, Any], new: Mapping[str, Any], ignore: tuple[st
 
 # the navigator settings that only rows with a distance source read (Navigator._predict,
 # runner._model): the Ours-* rows, the Oracle, SSCExp and the ablation rows
-DISTANCE_SETTINGS = ("predict_every_steps", "bin_value", "value_smoothing_m")
+DISTANCE_SETTINGS = ("predict_every_steps", "bin_value", "value_smoothing_m", "keep_predictions")
 
 
 def reads_distance(method: str) -> bool:
@@ -211,7 +211,7 @@ def comparable(identity: Mapping[str, Any], for_merge: bool = False) -> dict:
     if isinstance(nav, Mapping):
         # settings added later compare as before they existed where they change nothing:
         # SemExp's goal interval (issue 23) without SemExp rows, far_min_prob or far_value_m unset, no
-        # fallback hold
+        # fallback hold, predictions not kept
         drop = {"semexp_every_steps"} if "SemExp" not in full.get("methods", ()) else set()
         # a run whose rows read no distance (RandomExp, FrontierExp, SemExp) gives the same
         # records at any prediction interval, distance-from-bins rule or value smoothing
@@ -220,6 +220,7 @@ def comparable(identity: Mapping[str, Any], for_merge: bool = False) -> dict:
         drop |= {"far_min_prob"} if nav.get("far_min_prob") is None else set()
         drop |= {"far_value_m"} if nav.get("far_value_m") is None else set()
         drop |= {"fallback_hold_steps"} if not nav.get("fallback_hold_steps") else set()
+        drop |= {"keep_predictions"} if not nav.get("keep_predictions") else set()
         s["navigator"] = {k: v for k, v in nav.items() if k not in drop}
     out = {**identity, "settings": s}
     if not for_merge:

@@ -156,6 +156,7 @@ def suite_report(cfg: EvalConfig, runs: Runs, episodes: list[EpisodeSpec], expor
         f"- export: `{cfg.export}`" + (f" (trained: {trained})" if cfg.export in exports else ""),
         f"- distance from bins: {nav.bin_value}; prediction every {nav.predict_every_steps} step(s)"
         + (f"; smoothed with a {nav.value_smoothing_m} m Gaussian" if nav.value_smoothing_m else "")
+        + ("; each cell keeps its latest prediction after the window has moved off it" if nav.keep_predictions else "")
         + (f"; {next(m for m, s in METHODS.items() if s == st.fallback)} for {st.fallback_steps} steps when the explored area grew < "
            f"{st.min_gain_m2:g} m^2 in {st.window_steps} steps" if st.window_steps else "")
         + ("; single-frame sightings of the goal verified" if nav.verify_sightings else ""),

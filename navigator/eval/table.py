@@ -16,7 +16,7 @@ is no finished run, runs of other episodes or settings, a row scored by two runs
 model that two runs' rows use with other weights (the distance export of the Ours-* rows,
 Ours-DEF's door classifier, SSCExp's completion, SemExp's policy: compared by content, not
 by path). The settings only the rows with a distance source read (the prediction interval,
-the distance-from-bins rule, the value smoothing: records.DISTANCE_SETTINGS) are compared
+the distance-from-bins rule, the value smoothing, the kept predictions: records.DISTANCE_SETTINGS) are compared
 among the runs that hold such rows: a run of RandomExp and FrontierExp alone gives the same
 records at any of them, so it joins those runs whatever it was run with. RUN_DIR:METHODS
 takes only the named methods' rows of a run (with each of its semantics), and the run then
@@ -185,7 +185,8 @@ def table(run_dirs: list[str | Path], out: str | Path, overwrite: bool = False) 
     if reader is not None:
         nav = reader.cfg.navigator
         lines.insert(2, f"- the rows with a distance source: prediction every {nav.predict_every_steps} step(s), "
-                        f"distance from bins: {nav.bin_value}, value smoothing {nav.value_smoothing_m} m")
+                        f"distance from bins: {nav.bin_value}, value smoothing {nav.value_smoothing_m} m"
+                        + (", each cell's latest prediction kept" if nav.keep_predictions else ""))
     for r in runs:
         used = "; ".join(f"{role}: `{folder}`" for role, (folder, _) in models_of(r).items()) or "no learned model"
         lines.append(f"  - `{r.folder}`: {', '.join(j[0] for j in jobs(r.cfg))} ({used})")
