@@ -167,7 +167,7 @@ def test_named_eval_suites_resolve_to_valid_settings(config):
 
     a = parser().parse_args(["--config", str(config)])
     SuiteConfig(world=a.world, split=a.split, first_house=a.first_house, num_houses=a.houses, episodes_per_house=a.episodes_per_house,
-                max_steps=a.max_steps, seed=a.seed)
+                max_steps=a.max_steps, seed=a.seed, min_start_margin_m=a.min_start_margin_m)
     assert a.out in (f"data/eval/{config.stem}", f"data/{config.stem}/eval")
 
 
