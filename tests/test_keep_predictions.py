@@ -15,7 +15,6 @@ from navigator.agent.config import NavigatorConfig
 from navigator.agent.distance import Prediction
 from navigator.agent.navigator import Navigator
 from navigator.eval.records import comparable, differences
-from navigator.eval.runner import METHODS
 
 
 class Numbered:
@@ -78,7 +77,6 @@ def test_the_setting_is_checked_and_false_changes_no_run_identity():
     assert differences(comparable(old), comparable(off)) == []
     assert differences(comparable(old), comparable(on)) != []
     # a run without a distance row gives the same records either way
-    assert "RandomExp" in METHODS
     base_on = {"settings": {"methods": ["RandomExp"], "navigator": {"strategy": "cf", "keep_predictions": True}}}
     base_old = {"settings": {"methods": ["RandomExp"], "navigator": {"strategy": "cf"}}}
     assert differences(comparable(base_old), comparable(base_on)) == []

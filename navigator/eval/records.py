@@ -214,7 +214,8 @@ def comparable(identity: Mapping[str, Any], for_merge: bool = False) -> dict:
         # fallback hold, predictions not kept
         drop = {"semexp_every_steps"} if "SemExp" not in full.get("methods", ()) else set()
         # a run whose rows read no distance (RandomExp, FrontierExp, SemExp) gives the same
-        # records at any prediction interval, distance-from-bins rule or value smoothing
+        # records at any prediction interval, distance-from-bins rule, value smoothing or kept
+        # predictions
         if not run_reads_distance(identity):
             drop |= set(DISTANCE_SETTINGS)
         drop |= {"far_min_prob"} if nav.get("far_min_prob") is None else set()
