@@ -16,6 +16,8 @@ from navigator.agent.observation import ObservationConfig
 from navigator.agent.stall import StallConfig
 
 NAV_STRATEGIES = ("pp", "cf", "def", "oracle", "random", "frontier", "semexp")
+# the strategies that choose goals on a distance source (an export, the ground truth, a completion)
+DISTANCE_STRATEGIES = ("pp", "cf", "def", "oracle")
 
 
 @dataclass(frozen=True)

@@ -52,7 +52,7 @@ from datagen.spec import MOVE_FORWARD, STOP, TURN_LEFT
 from datagen.world.camera import Pose
 from datagen.world.categories import NUM_SEMANTIC, TARGET_CATEGORIES, target_index
 from navigator.agent.compat import check_export_fits
-from navigator.agent.config import NavigatorConfig
+from navigator.agent.config import DISTANCE_STRATEGIES, NavigatorConfig
 from navigator.agent.distance import DistanceSource, ModelDistance, Prediction
 from navigator.agent.doors import DoorClassifier
 from navigator.agent.map_override import MapOverride
@@ -71,14 +71,12 @@ from navigator.agent.targets import (
     trusted_cells,
 )
 
-_MODEL_STRATEGIES = ("pp", "cf", "def", "oracle")
-
 
 class Navigator(SemExpDriving, MidTermGoals):
     def __init__(self, config: NavigatorConfig | None = None, distance: DistanceSource | None = None, door_classifier: DoorClassifier | None = None,
                  map_override: MapOverride | None = None, goal_policy: GoalPolicy | None = None):
         self.config = cfg = config or NavigatorConfig()
-        if cfg.strategy in _MODEL_STRATEGIES and distance is None:
+        if cfg.strategy in DISTANCE_STRATEGIES and distance is None:
             raise ValueError(f"strategy {cfg.strategy!r} needs a distance source (an export, or the ground truth for 'oracle')")
         if cfg.strategy == "def" and door_classifier is None:
             raise ValueError("strategy 'def' needs a door classifier (navigator.agent.doors)")

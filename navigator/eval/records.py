@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from navigator.agent.config import DISTANCE_STRATEGIES
 from navigator.eval.episodes import EpisodeSpec, recorded_suite
 from navigator.eval.runner import METHODS, EpisodeResult, EvalConfig, jobs
 
@@ -190,7 +191,7 @@ DISTANCE_SETTINGS = ("predict_every_steps", "bin_value", "value_smoothing_m", "k
 def reads_distance(method: str) -> bool:
     """Whether a method of --methods navigates on a distance source: its strategy chooses
     goals on distances (PP, CF, DEF, the Oracle's CF; SSCExp is CF on the completion's)."""
-    return METHODS.get(method) in ("pp", "cf", "def", "oracle")
+    return METHODS.get(method) in DISTANCE_STRATEGIES
 
 
 def run_reads_distance(identity: Mapping[str, Any]) -> bool:
