@@ -8,9 +8,8 @@
 # the same as with a prediction every 4 (+0.001 [-0.025, +0.025], paired) at 27 % less time
 # per episode (reports/2026-12-18-far-value.md), and every 4 had cost nothing against every
 # step on 40 of them (reports/2026-12-17-mp3d-model-and-suite.md); Ours-DEF's validation at 8
-# is not below 4 (+0.011 SPL). The detector rows of
-# table II are made at 8, the -GT rows still at 4
-# (reports/2026-12-18-far-cells-and-prediction-interval.md).
+# is not below 4 (+0.011 SPL). Every row of the archived table II is made at 8
+# (data/eval/archive/s24_kept_predictions/table_ii, reports/2026-12-18-kept-predictions.md).
 #   distnav eval --config navigator/configs/mp3d.yaml [--export data/exports/mp3d]
 out: data/eval/mp3d
 export: data/exports/mp3d
